@@ -1,0 +1,218 @@
+"""Finite-element operators of the 2D block (scikit-fem): mesh, K, C, M, loads, DOF maps.
+
+The block occupies 0 ≤ x ≤ L, 0 ≤ z ≤ H and is meshed with bilinear quadrilaterals (Q1)
+of size ``mesh.element_size`` (rounded so that whole elements fit L and H).
+
+Material (Kelvin–Voigt)
+-----------------------
+σ = C:ε + σ_v with the elastic part plane strain (default, λ = Eν/((1+ν)(1−2ν)),
+μ = E/(2(1+ν))) or plane stress (λ* = Eν/(1−ν²)), and the viscous stress
+
+``viscous_form = "deviatoric"`` (default)
+    σ_v = η1 (∇v + ∇vᵀ − (2/d)(∇·v) I) + η2 (∇·v) I, with d = 2,
+    i.e. a "viscous Lamé pair" μ_v = η1, λ_v = η2 − η1;
+``viscous_form = "full"``
+    σ_v = η1 (∇v + ∇vᵀ) + η2 (∇·v) I, i.e. μ_v = η1, λ_v = η2.
+
+Hence C is the elasticity operator with (λ_v, μ_v).  Mass is lumped (row sums of the
+consistent ρ-mass, all positive for Q1), the same for the explicit and implicit
+integrators, so momentum and kinetic energy are simple sums.
+
+Boundary pieces
+---------------
+* top (z = H): uniform normal pressure P_ext, no shear: nodal loads ``f_top`` for P_ext = 1;
+* base (z = 0): u_z = 0 on every base node; the x-DOFs of the base carry friction;
+  ``trib`` are the tributary lengths (∫ of the nodal shape function along the base);
+* rod: the trailing-face (x = 0) nodes with |z − h| ≤ rod_band (at least the one nearest
+  to h) have u_x = U(t) prescribed and u_z free.  F_T is their summed reaction.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from skfem import Basis, BilinearForm, ElementQuad1, ElementVector, FacetBasis, LinearForm, MeshQuad, asm
+from skfem.helpers import dot
+from skfem.models.elasticity import linear_elasticity
+
+
+@dataclass
+class BlockOperators:
+    """Everything the steppers need, in global DOF numbering (scikit-fem's interleaved)."""
+
+    mesh: MeshQuad
+    basis: Basis
+    K: sp.csr_matrix
+    C: sp.csr_matrix
+    m: np.ndarray            # lumped mass per DOF
+    f_top: np.ndarray        # nodal load of a unit top pressure (z-components, negative)
+    base_x: np.ndarray       # x-DOFs of the friction nodes, ordered by x
+    base_z: np.ndarray       # z-DOFs of the same nodes (u_z = 0)
+    base_xcoord: np.ndarray  # x of the friction nodes
+    trib: np.ndarray         # tributary length of each friction node
+    rod_x: np.ndarray        # x-DOFs pushed by the rod
+    fixed_z_extra: np.ndarray  # base z-DOFs of base nodes that are rod nodes (h = 0 case)
+    nx: int
+    nz: int
+    L: float
+    H: float
+    lam: float
+    mu: float
+
+    @property
+    def ndof(self) -> int:
+        return self.K.shape[0]
+
+    @property
+    def x_dofs(self) -> np.ndarray:
+        return self.basis.nodal_dofs[0]
+
+    @property
+    def z_dofs(self) -> np.ndarray:
+        return self.basis.nodal_dofs[1]
+
+    @property
+    def points(self) -> np.ndarray:
+        return self.mesh.p.T
+
+    @property
+    def cells(self) -> np.ndarray:
+        return self.mesh.t.T
+
+    def nodal(self, vec: np.ndarray) -> np.ndarray:
+        """(ndof,) → (nnodes, 2)."""
+        return vec[self.basis.nodal_dofs].T
+
+
+def elastic_lame(E: float, nu: float, plane: str) -> tuple[float, float]:
+    """2D Lamé pair for plane strain or plane stress."""
+    lam = E * nu / ((1.0 + nu) * (1.0 - 2.0 * nu))
+    mu = E / (2.0 * (1.0 + nu))
+    if plane == "stress":
+        lam = 2.0 * lam * mu / (lam + 2.0 * mu)
+    elif plane != "strain":
+        raise ValueError(f"material.plane must be 'strain' or 'stress', got {plane!r}")
+    return lam, mu
+
+
+def viscous_lame(eta1: float, eta2: float, form: str) -> tuple[float, float]:
+    """(λ_v, μ_v) of the viscous stress, see the module docstring."""
+    if form == "deviatoric":
+        return eta2 - eta1, eta1
+    if form == "full":
+        return eta2, eta1
+    raise ValueError(f"material.viscous_form must be 'deviatoric' or 'full', got {form!r}")
+
+
+def mesh_divisions(L: float, H: float, element_size: float) -> tuple[int, int]:
+    nx = max(1, int(round(L / element_size)))
+    nz = max(1, int(round(H / element_size)))
+    return nx, nz
+
+
+def build_operators(cfg) -> BlockOperators:
+    """Assemble the block's operators from a validated :class:`frictionfem.config.Config`."""
+    g, mat, msh = cfg.geometry, cfg.material, cfg.mesh
+    L, H = g.L, g.H
+    nx, nz = mesh_divisions(L, H, msh.element_size)
+    mesh = MeshQuad.init_tensor(np.linspace(0.0, L, nx + 1), np.linspace(0.0, H, nz + 1))
+    tol = 1e-9 * max(L, H)
+    mesh = mesh.with_boundaries({
+        "bottom": lambda x: np.abs(x[1]) < tol,
+        "top": lambda x: np.abs(x[1] - H) < tol,
+    })
+    basis = Basis(mesh, ElementVector(ElementQuad1()))
+
+    lam, mu = elastic_lame(mat.E, mat.nu, mat.plane)
+    lam_v, mu_v = viscous_lame(mat.eta1, mat.eta2, mat.viscous_form)
+    K = asm(linear_elasticity(lam, mu), basis).tocsr()
+    C = asm(linear_elasticity(lam_v, mu_v), basis).tocsr()
+
+    rho = mat.rho
+
+    @BilinearForm
+    def mass(u, v, w):
+        return rho * dot(u, v)
+
+    m = np.asarray(asm(mass, basis).sum(axis=1)).ravel()
+
+    fb_top = FacetBasis(mesh, basis.elem, facets=mesh.boundaries["top"])
+
+    @LinearForm
+    def unit_pressure(v, w):
+        return -v[1]
+
+    f_top = asm(unit_pressure, fb_top)
+
+    fb_bot = FacetBasis(mesh, basis.elem, facets=mesh.boundaries["bottom"])
+
+    @LinearForm
+    def unit_x(v, w):
+        return v[0]
+
+    trib_all = asm(unit_x, fb_bot)
+
+    xd, zd = basis.nodal_dofs
+    p = mesh.p
+    base_nodes = np.flatnonzero(np.abs(p[1]) < tol)
+    base_nodes = base_nodes[np.argsort(p[0, base_nodes])]
+
+    left_nodes = np.flatnonzero(np.abs(p[0]) < tol)
+    dz = np.abs(p[1, left_nodes] - g.h)
+    rod_nodes = left_nodes[dz <= g.rod_band + tol]
+    if rod_nodes.size == 0:
+        rod_nodes = left_nodes[[int(np.argmin(dz))]]
+    rod_x = np.sort(xd[rod_nodes])
+
+    friction_nodes = np.setdiff1d(base_nodes, rod_nodes, assume_unique=False)
+    friction_nodes = friction_nodes[np.argsort(p[0, friction_nodes])]
+    base_x = xd[friction_nodes]
+    base_z = zd[friction_nodes]
+    fixed_z_extra = zd[np.intersect1d(base_nodes, rod_nodes)]
+
+    return BlockOperators(
+        mesh=mesh, basis=basis, K=K, C=C, m=m, f_top=f_top,
+        base_x=base_x, base_z=base_z, base_xcoord=p[0, friction_nodes].copy(),
+        trib=trib_all[base_x].copy(), rod_x=rod_x, fixed_z_extra=fixed_z_extra,
+        nx=nx, nz=nz, L=L, H=H, lam=lam, mu=mu,
+    )
+
+
+def stresses(ops: BlockOperators, u: np.ndarray, v: np.ndarray | None, cfg) -> dict[str, np.ndarray]:
+    """Nodal (projected by averaging at quadrature points → cell means → node means) stress
+    components σ_xx, σ_zz, σ_xz (elastic + viscous) and the von Mises stress (plane strain
+    σ_yy = ν(σ_xx+σ_zz) for the elastic part)."""
+    basis = ops.basis
+    lam, mu = ops.lam, ops.mu
+    uq = basis.interpolate(u)
+    eps = 0.5 * (uq.grad + np.transpose(uq.grad, (1, 0, 2, 3)))
+    tr = eps[0, 0] + eps[1, 1]
+    sxx = 2 * mu * eps[0, 0] + lam * tr
+    szz = 2 * mu * eps[1, 1] + lam * tr
+    sxz = 2 * mu * eps[0, 1]
+    if v is not None:
+        lam_v, mu_v = viscous_lame(cfg.material.eta1, cfg.material.eta2, cfg.material.viscous_form)
+        vq = basis.interpolate(v)
+        er = 0.5 * (vq.grad + np.transpose(vq.grad, (1, 0, 2, 3)))
+        trr = er[0, 0] + er[1, 1]
+        sxx = sxx + 2 * mu_v * er[0, 0] + lam_v * trr
+        szz = szz + 2 * mu_v * er[1, 1] + lam_v * trr
+        sxz = sxz + 2 * mu_v * er[0, 1]
+    cell = {k: a.mean(axis=1) for k, a in (("sxx", sxx), ("szz", szz), ("sxz", sxz))}
+    if cfg.material.plane == "strain":
+        syy = cfg.material.nu * (cell["sxx"] + cell["szz"])
+    else:
+        syy = np.zeros_like(cell["sxx"])
+    sx, sz, sy, txz = cell["sxx"], cell["szz"], syy, cell["sxz"]
+    vm = np.sqrt(0.5 * ((sx - sz) ** 2 + (sz - sy) ** 2 + (sy - sx) ** 2) + 3 * txz ** 2)
+    cell["von_mises"] = vm
+    # cell → node averaging
+    t = ops.mesh.t
+    nn = ops.mesh.p.shape[1]
+    cnt = np.bincount(t.ravel(), minlength=nn).astype(float)
+    out = {}
+    for k, a in cell.items():
+        out[k] = np.bincount(t.ravel(), weights=np.repeat(a[None, :], 4, axis=0).ravel(), minlength=nn) / cnt
+    return out
