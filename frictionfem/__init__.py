@@ -1,3 +1,22 @@
-"""frictionfem: why Amontons' law of friction breaks down, from junctions to blocks."""
+"""frictionfem: why Amontons' law of friction breaks down, from junctions to blocks.
+
+Python API of the block model::
+
+    from frictionfem import load_config, simulate
+    cfg = load_config("models/otsuki2013_2d.toml", ["loading.P_ext=0.004"])
+    result = simulate(cfg, out="runs/p4")
+    result.summary["mu_M_first"]
+"""
+
+from .config import Config, ConfigError, load_config, validate
 
 __version__ = "0.1.0"
+
+
+def simulate(config, out=None, force=False, progress=False):
+    """Run the 2D block model; see :func:`frictionfem.block.simulate.simulate`."""
+    from .block.simulate import simulate as _simulate
+    return _simulate(config, out=out, force=force, progress=progress)
+
+
+__all__ = ["Config", "ConfigError", "load_config", "validate", "simulate", "__version__"]

@@ -386,8 +386,9 @@ class Geometry(_Section):
         default_text="0.1*H",
     )
     rod_band: float = _float(
-        0.0,
-        "half-width of the band of trailing-face nodes around h pushed by the rod (0 = the single nearest node)",
+        0.05,
+        "half-width of the band of trailing-face nodes around h pushed by the rod (0 = the single nearest node; "
+        "a point load makes F_T(U) mesh dependent, a band does not)",
         ge=0.0,
         allowed="0 <= rod_band <= geometry.H",
     )
@@ -460,6 +461,8 @@ class Friction(_Section):
         Kinetic friction coefficient, ``0 <= mu_K <= mu_S``.
     v_c : float
         Characteristic slip velocity of the law, ``v_c > 0``.
+    contact : {"unilateral", "bilateral"}
+        Base contact: lift-off allowed (default) or u_z = 0 everywhere (stops on tension).
     """
 
     SECTION: ClassVar[str] = "friction"
@@ -470,6 +473,12 @@ class Friction(_Section):
     mu_S: float = _float(0.38, "static friction coefficient", gt=0.0, le=10.0)
     mu_K: float = _float(0.1, "kinetic friction coefficient", ge=0.0, allowed="0 <= mu_K <= friction.mu_S")
     v_c: float = _float(4.81e-4, "characteristic slip velocity of the friction law", gt=0.0)
+    contact: str = _str(
+        "unilateral",
+        "base contact: 'unilateral' lets a base node lift off where u_z = 0 would need tension; "
+        "'bilateral' keeps u_z = 0 everywhere and stops the run with a message if the pressure turns tensile",
+        choices=("unilateral", "bilateral"),
+    )
 
     @classmethod
     def _cross_check(cls, values: dict[str, Any]) -> list[str]:
@@ -513,7 +522,7 @@ class Loading(_Section):
     )
     V: float = _float(2.83e-5, "rod speed", gt=0.0, le=0.01)
     n_slip_events: int = _int(3, "number of slip events to simulate", ge=1, le=1000)
-    U_max: float = _float(0.05, "stop pushing when the rod displacement reaches U_max", gt=0.0)
+    U_max: float = _float(0.2, "stop pushing when the rod displacement reaches U_max", gt=0.0)
     ramp_time: float = _float(20.0, "rod velocity ramps smoothly from 0 to V over this time", ge=0.0)
     preload_time: float = _float(20.0, "P_ext is ramped on over this time, before the push", gt=0.0)
     wave_check: str = _str(
@@ -568,7 +577,7 @@ class Solver(_Section):
     SECTION: ClassVar[str] = "solver"
 
     integrator: str = _str("implicit", "time integrator", choices=("implicit", "explicit"))
-    theta: float = _float(0.55, "theta-method parameter (implicit)", ge=0.5, le=1.0)
+    theta: float = _float(0.75, "theta-method parameter (implicit; 0.5 = trapezoidal, 1 = backward Euler)", ge=0.5, le=1.0)
     dt_max: float = _float(2.0, "largest time step", gt=0.0)
     dt_min: float = _float(1e-6, "smallest time step", gt=0.0, allowed="0 < dt_min < solver.dt_max")
     rtol: float = _float(1e-3, "adaptive step tolerance", gt=0.0, lt=1.0)

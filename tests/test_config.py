@@ -29,7 +29,7 @@ from frictionfem.config import (
 # The defaults stated in the specification, written out independently of the module.
 EXPECTED_DEFAULTS = {
     "meta": {"name": "", "description": "", "source": ""},
-    "geometry": {"L": 4.0, "H": 1.0, "h": 0.1, "rod_band": 0.0},
+    "geometry": {"L": 4.0, "H": 1.0, "h": 0.1, "rod_band": 0.05},
     "material": {
         "E": 1.0,
         "nu": 0.34,
@@ -39,12 +39,12 @@ EXPECTED_DEFAULTS = {
         "viscous_form": "deviatoric",
         "plane": "strain",
     },
-    "friction": {"law": "hyperbolic", "mu_S": 0.38, "mu_K": 0.1, "v_c": 4.81e-4},
+    "friction": {"law": "hyperbolic", "mu_S": 0.38, "mu_K": 0.1, "v_c": 4.81e-4, "contact": "unilateral"},
     "loading": {
         "P_ext": 0.006,
         "V": 2.83e-5,
         "n_slip_events": 3,
-        "U_max": 0.05,
+        "U_max": 0.2,
         "ramp_time": 20.0,
         "preload_time": 20.0,
         "wave_check": "warn",
@@ -52,7 +52,7 @@ EXPECTED_DEFAULTS = {
     "mesh": {"element_size": 0.025},
     "solver": {
         "integrator": "implicit",
-        "theta": 0.55,
+        "theta": 0.75,
         "dt_max": 2.0,
         "dt_min": 1e-6,
         "rtol": 1e-3,
@@ -568,6 +568,7 @@ _PLAUSIBLE = {
         "mu_S": _fl(0.01, 10),
         "mu_K": _fl(0, 1),
         "v_c": _fl(1e-9, 1),
+        "contact": st.sampled_from(["unilateral", "bilateral"]),
     },
     "loading": {
         "P_ext": _fl(1e-6, 0.1),

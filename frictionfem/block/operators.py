@@ -79,7 +79,12 @@ class BlockOperators:
 
     @property
     def cells(self) -> np.ndarray:
-        return self.mesh.t.T
+        """Quads as (ncells, 4) node indices, counter-clockwise (as VTK expects)."""
+        c = self.mesh.t.T
+        p = self.mesh.p
+        x, z = p[0, c], p[1, c]
+        area2 = np.sum(x * np.roll(z, -1, axis=1) - np.roll(x, -1, axis=1) * z, axis=1)
+        return np.where((area2 < 0)[:, None], c[:, ::-1], c)
 
     def nodal(self, vec: np.ndarray) -> np.ndarray:
         """(ndof,) → (nnodes, 2)."""

@@ -43,7 +43,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from ..friction import local_slip_speed
-from .interface import InterfaceNotConverged, TensileContact, solve_interface
+from .interface import InterfaceNotConverged, TensileContact, solve_contact_interface
 
 
 def smoothstep(s):
@@ -134,15 +134,18 @@ class ImplicitStepper:
         self.dt_max, self.dt_min = s.dt_max, s.dt_min
         self.rtol, self.tol, self.max_iter = s.rtol, s.friction_tol, s.max_iter
         n = ops.ndof
-        presc = np.unique(np.concatenate([ops.base_z, ops.fixed_z_extra, ops.rod_x]))
+        # prescribed: the rod's x-DOFs (and the z-DOF of a base node under the rod); the base
+        # DOFs stay free and carry the contact and friction forces of the condensed problem
+        presc = np.unique(np.concatenate([ops.fixed_z_extra, ops.rod_x]))
+        self.unilateral = cfg.friction.contact == "unilateral"
         self.P = presc
         self.F = np.setdiff1d(np.arange(n), presc)
         pos = -np.ones(n, dtype=int)
         pos[self.F] = np.arange(self.F.size)
         self.b_loc = pos[ops.base_x]               # base x-DOFs inside F
+        self.bz_loc = pos[ops.base_z]              # base z-DOFs inside F
         posP = -np.ones(n, dtype=int)
         posP[self.P] = np.arange(self.P.size)
-        self.z_locP = posP[ops.base_z]             # base z-DOFs inside P
         self.rod_locP = posP[ops.rod_x]
         self.M = sp.diags(ops.m).tocsr()
         self._cache: dict[int, dict] = {}
@@ -167,25 +170,24 @@ class ImplicitStepper:
         AFF = A[self.F][:, self.F].tocsc()
         lu = spla.splu(AFF, permc_spec="MMD_AT_PLUS_A")
         t1 = time.perf_counter()
-        nb = self.b_loc.size
-        E = np.zeros((self.F.size, nb))
-        E[self.b_loc, np.arange(nb)] = 1.0
+        bl = np.concatenate([self.b_loc, self.bz_loc])
+        E = np.zeros((self.F.size, bl.size))
+        E[bl, np.arange(bl.size)] = 1.0
         X = lu.solve(E)
         APF = A[self.P][:, self.F].tocsr()
         APP = A[self.P][:, self.P].tocsr()
-        G = X[self.b_loc, :]
-        G = 0.5 * (G + G.T)
-        Q = (APF[self.z_locP] @ X)
+        G2 = X[bl, :]
+        G2 = 0.5 * (G2 + G2.T)
         t2 = time.perf_counter()
         self.timing["factorise"] += t1 - t0
         self.timing["condense"] += t2 - t1
         self.n_factorisations += 1
-        lev = {"dt": dt, "lu": lu, "G": G, "Q": Q, "APF": APF, "APP": APP}
+        lev = {"dt": dt, "lu": lu, "G2": G2, "APF": APF, "APP": APP}
         self._cache[k] = lev
         return lev
 
     # -- one step --------------------------------------------------------------------
-    def step(self, k, t, u, v, f0, s0):
+    def step(self, k, t, u, v, f0, N0, s0):
         import time
         ops, th, L = self.ops, self.theta, self.loading
         lev = self.level(k)
@@ -203,21 +205,25 @@ class ImplicitStepper:
         ts = time.perf_counter()
         vF_tr = lev["lu"].solve(bF)
         ti = time.perf_counter()
-        R_tr = lev["APF"] @ vF_tr + lev["APP"] @ vP - b[self.P]
-        v_tr = vF_tr[self.b_loc]
-        N_tr = R_tr[self.z_locP]
+        vx_tr = vF_tr[self.b_loc]
+        vz_tr = vF_tr[self.bz_loc]
+        uz0, vz0 = u[ops.base_z], v[ops.base_z]
+        vz_target = -(uz0 + dt * (1 - th) * vz0) / (th * dt)
         law, mu_S, mu_K, v_c = _friction_args(self.cfg)
-        sol = solve_interface(v_tr, N_tr, lev["G"], lev["Q"], f0, s0, law, mu_S, mu_K, v_c,
-                              tol=self.tol, max_iter=self.max_iter)
+        s_in = np.where(s0 == 2, 0, s0).astype(np.int8)
+        sol = solve_contact_interface(vx_tr, vz_tr, vz_target, lev["G2"], f0, N0, s_in, s0 != 2,
+                                      law, mu_S, mu_K, v_c, unilateral=self.unilateral,
+                                      tol=self.tol, max_iter=self.max_iter)
         tf = time.perf_counter()
-        if np.any(sol.N < 0.0) and P1 > 0:
+        if not self.unilateral and np.any(sol.N < 0.0) and P1 > 0:
             i = int(np.argmin(sol.N))
             raise TensileContact(
                 f"base normal force turned tensile at x = {ops.base_xcoord[i]:.4g} "
-                f"(N = {sol.N[i]:.3g} at t = {t1:.6g}); u_z = 0 would need adhesion there. "
-                "Lower geometry.h or loading.V, or raise loading.P_ext.")
+                f"(p = {sol.N[i] / ops.trib[i]:.3g} at t = {t1:.6g}); u_z = 0 would need adhesion there. "
+                "Set friction.contact = 'unilateral' to let the base lift off, or lower geometry.h.")
         rhsF = bF.copy()
         rhsF[self.b_loc] += sol.f
+        rhsF[self.bz_loc] += sol.N
         vF = lev["lu"].solve(rhsF)
         te = time.perf_counter()
         self.timing["solve"] += (ti - ts) + (te - tf)
@@ -236,9 +242,12 @@ class ImplicitStepper:
         dW_rod = float(R[self.rod_locP] @ du[ops.rod_x])
         dW_top = float(((1 - th) * P0 + th * P1) * (ops.f_top @ du))
         dD_visc = float(dt * (vth @ (ops.C @ vth)))
-        dD_fric = float(-(sol.f @ du[ops.base_x]))
+        # friction (and, when a lifted node lands, the contact impulse) dissipate
+        dD_fric = float(-(sol.f @ du[ops.base_x]) - (sol.N @ du[ops.base_z]))
         dv = v1 - v
         dD_num = float((th - 0.5) * (du @ (ops.K @ du) + dv @ (ops.m * dv)))
+        if self.unilateral:
+            u1[ops.base_z] = np.where(sol.contact, 0.0, np.maximum(u1[ops.base_z], 0.0))
         return dict(t=t1, dt=dt, u=u1, v=v1, U=U1, F_T=F_T, P=P1, f=sol.f, N=sol.N, vb=vb,
                     s=sol.state, it=sol.iterations, dW_rod=dW_rod, dW_top=dW_top,
                     dD_visc=dD_visc, dD_fric=dD_fric, dD_num=dD_num)
@@ -250,6 +259,7 @@ class ImplicitStepper:
         v = np.zeros(n)
         nb = ops.base_x.size
         f = np.zeros(nb)
+        N = np.zeros(nb)
         s = np.zeros(nb, dtype=np.int8)
         t = 0.0
         # start small: the pressure ramp begins smoothly, no need, but the first steps of the
@@ -264,7 +274,7 @@ class ImplicitStepper:
         rejected = 0
         while t < t_end:
             try:
-                r = self.step(k, t, u, v, f, s)
+                r = self.step(k, t, u, v, f, N, s)
             except InterfaceNotConverged:
                 if k >= kmax:
                     raise
@@ -292,7 +302,7 @@ class ImplicitStepper:
                 rejected += 1
                 continue
             step += 1
-            t, u, v, f, s = r["t"], r["u"], r["v"], r["f"], r["s"]
+            t, u, v, f, N, s = r["t"], r["u"], r["v"], r["f"], r["N"], r["s"]
             ratio0, vb0 = ratio1, r["vb"]
             yield StepState(step=step, t=t, dt=r["dt"], u=u, v=v, U=r["U"], F_T=r["F_T"], P=r["P"],
                             f_base=f, N_base=r["N"], v_base=r["vb"], state=s,

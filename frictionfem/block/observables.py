@@ -1,0 +1,277 @@
+"""Observables of a block run: they read each accepted step and never change the state.
+
+Definitions (all per unit depth, F_N = P_ext·L the nominal normal load)
+----------------------------------------------------------------------
+ratio
+    F_T/F_N, with F_T the rod reaction.
+bulk-sliding event
+    starts at the first step at which *every* friction node slips at once; ends when fewer
+    than half of them slip.  Stick-slip cycle k runs from the end of event k−1 (the start
+    of the push for k = 0) to the end of event k.
+μ_M (per cycle)
+    the largest F_T/F_N of the cycle; ``mu_M_first`` is cycle 0 (from the virgin state),
+    ``mu_M_steady`` the mean over the later cycles (with its standard error).
+precursor front ℓ(t)
+    the extent, from the trailing edge x = 0, of the contiguous run of base nodes that have
+    slipped since the cycle began (ℓ = midpoint between the last slipped and the first
+    unslipped node; 0 if the trailing node has not slipped, L if all have).
+instantaneous slip zone ℓ_inst(t)
+    the same for the nodes slipping *now*.
+arrested precursor
+    an episode of slip from the trailing edge (ℓ_inst grows from 0) that heals back below
+    half of its largest extent before the whole base slips; it is catalogued with its
+    time, U, F_T/F_N at arrest and its length = the largest ℓ_inst of the episode
+    (episodes shorter than two elements are not catalogued).
+ℓ_c (two definitions, per cycle)
+    ``last_quasi_static``: ℓ at the last step before the bulk event's front leaves the
+    quasi-static regime (max slip rate exceeding ``fast_rate`` = min(v_c, 10 V); the
+    quasi-static precursor creeps at about V);
+    ``two_line``: Katano's construction — ℓ/L against F_T/F_N over the loading part of
+    the cycle fitted by two straight lines (least squares over every breakpoint); ℓ_c is ℓ at
+    their intersection.
+energy budget
+    work in by the rod and by the top pressure; elastic ½uᵀKu and kinetic ½vᵀMv energies;
+    viscous and frictional dissipation; the integrator's own numerical dissipation (zero for
+    θ = ½); ``residual_rel`` = (work in − stored − dissipated)/work in, where "dissipated"
+    includes the numerical part, and ``residual_rel_physical`` leaves that part out.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+def two_line_fit(x: np.ndarray, y: np.ndarray, min_points: int = 3):
+    """Fit y(x) by two straight lines meeting anywhere (least squares over every split of the
+    x-sorted points, each side with ≥ ``min_points``).  Returns (x_c, y_c, (a1, b1), (a2, b2))
+    with the intersection (x_c, y_c), or ``None`` when there are too few points or the two
+    slopes are equal."""
+    x = np.asarray(x, float)
+    y = np.asarray(y, float)
+    o = np.argsort(x)
+    x, y = x[o], y[o]
+    n = x.size
+    if n < 2 * min_points:
+        return None
+    best = None
+    for k in range(min_points, n - min_points + 1):
+        sse = 0.0
+        lines = []
+        for xs, ys in ((x[:k], y[:k]), (x[k:], y[k:])):
+            if np.ptp(xs) == 0:
+                break
+            A = np.vstack([xs, np.ones_like(xs)]).T
+            coef, *_ = np.linalg.lstsq(A, ys, rcond=None)
+            sse += float(np.sum((A @ coef - ys) ** 2))
+            lines.append(coef)
+        else:
+            if best is None or sse < best[0]:
+                best = (sse, lines)
+    if best is None:
+        return None
+    (a1, b1), (a2, b2) = best[1]
+    if a1 == a2:
+        return None
+    xc = (b2 - b1) / (a1 - a2)
+    return float(xc), float(a1 * xc + b1), (float(a1), float(b1)), (float(a2), float(b2))
+
+
+def _front(flags: np.ndarray, x: np.ndarray, L: float) -> float:
+    """Extent from x = 0 of the leading run of True flags (midpoint convention)."""
+    if flags.size == 0 or not flags[0]:
+        return 0.0
+    bad = np.flatnonzero(~flags)
+    if bad.size == 0:
+        return L
+    j = int(bad[0])
+    return 0.5 * (x[j - 1] + x[j])
+
+
+@dataclass
+class Cycle:
+    start_step: int
+    start_t: float
+    peak_ratio: float = -math.inf
+    peak_t: float = math.nan
+    peak_U: float = math.nan
+    event_start_t: float = math.nan
+    event_end_t: float = math.nan
+    ell_qs: float = math.nan          # last quasi-static ℓ before the fast front
+    ratio_hist: list = field(default_factory=list)
+    ell_hist: list = field(default_factory=list)
+
+
+class Observer:
+    """Accumulates the observables of one run (see the module docstring)."""
+
+    def __init__(self, ops, cfg, t_push: float):
+        self.ops, self.cfg = ops, cfg
+        self.t_push = t_push
+        self.L = cfg.geometry.L
+        self.F_N = cfg.loading.P_ext * cfg.geometry.L
+        self.x = ops.base_xcoord
+        self.nb = self.x.size
+        # the quasi-static precursor creeps at about the rod speed; a front is "fast" once the
+        # largest slip rate exceeds ten times that (or v_c, whichever is smaller)
+        self.fast_rate = min(cfg.friction.v_c, 10.0 * cfg.loading.V)
+        self.min_precursor = 2.0 * cfg.mesh.element_size
+        self.every = cfg.output.history_every
+        self.hist: dict[str, list] = {k: [] for k in (
+            "step", "t", "dt", "U", "F_T", "F_N", "N_sum", "ratio", "ell", "ell_inst", "n_stuck",
+            "max_slip_rate", "work_in", "elastic", "kinetic", "viscous", "friction", "numerical",
+            "momentum_x", "force_balance")}
+        self.iface: dict[str, list] = {k: [] for k in ("t", "slip", "slip_rate", "tau", "p", "stuck")}
+        self.cycles: list[Cycle] = []
+        self.events: list[dict] = []
+        self.precursors: list[dict] = []
+        self.in_event = False
+        self.slipped = np.zeros(self.nb, bool)
+        self.ep_max = 0.0              # largest ℓ_inst of the current precursor episode
+        self.ep_active = False
+        self.W = {"rod": 0.0, "top": 0.0, "viscous": 0.0, "friction": 0.0, "numerical": 0.0}
+        self.max_force_residual = 0.0
+        self._prev_mom = 0.0
+        self._prev_t = 0.0
+        self.n_steps = 0
+        self.new_events: list[str] = []   # names of events seen in the last step (for snapshots)
+
+    @property
+    def n_events(self) -> int:
+        return sum(1 for e in self.events if not math.isnan(e["end_t"]))
+
+    def observe(self, s) -> None:
+        ops = self.ops
+        self.n_steps += 1
+        self.new_events = []
+        W = self.W
+        W["rod"] += s.dW_rod
+        W["top"] += s.dW_top
+        W["viscous"] += s.dD_visc
+        W["friction"] += s.dD_fric
+        W["numerical"] += s.dD_num
+        dt = s.t - self._prev_t
+        dmom = (s.momentum_x - self._prev_mom) / dt if dt > 0 else 0.0
+        force_res = s.F_T + float(np.sum(s.f_base)) - dmom
+        self.max_force_residual = max(self.max_force_residual, abs(force_res))
+        self._prev_mom, self._prev_t = s.momentum_x, s.t
+        ratio = s.F_T / self.F_N
+        slipping = s.state != 0
+        pushing = s.t > self.t_push
+        if pushing and not self.cycles:
+            self.cycles.append(Cycle(start_step=s.step, start_t=s.t))
+            self.slipped[:] = False
+        if pushing:
+            self.slipped |= slipping
+        ell = _front(self.slipped, self.x, self.L) if pushing else 0.0
+        ell_inst = _front(slipping, self.x, self.L)
+        vmax = float(np.max(np.abs(s.v_base), initial=0.0))
+        if pushing:
+            cyc = self.cycles[-1]
+            if ratio > cyc.peak_ratio:
+                cyc.peak_ratio, cyc.peak_t, cyc.peak_U = ratio, s.t, s.U
+            if not self.in_event:
+                cyc.ratio_hist.append(ratio)
+                cyc.ell_hist.append(ell / self.L)
+                if vmax <= self.fast_rate:
+                    cyc.ell_qs = ell
+            # precursor episodes from the trailing edge
+            if not self.in_event:
+                if ell_inst > 0.0:
+                    self.ep_active = True
+                    self.ep_max = max(self.ep_max, ell_inst)
+                if self.ep_active and ell_inst < 0.5 * self.ep_max:
+                    if self.ep_max >= self.min_precursor:
+                        self.precursors.append({"t": s.t, "U": s.U, "ratio": ratio, "length": self.ep_max,
+                                                "cycle": len(self.cycles) - 1})
+                        self.new_events.append("precursor")
+                    self.ep_active, self.ep_max = False, 0.0
+            # bulk sliding
+            if not self.in_event and slipping.all():
+                self.in_event = True
+                cyc.event_start_t = s.t
+                self.events.append({"start_t": s.t, "start_U": s.U, "end_t": math.nan, "end_U": math.nan,
+                                    "ratio_at_start": ratio})
+                self.new_events.append("bulk_start")
+                self.ep_active, self.ep_max = False, 0.0
+            elif self.in_event and np.count_nonzero(slipping) < 0.5 * self.nb:
+                self.in_event = False
+                cyc.event_end_t = s.t
+                self.events[-1]["end_t"], self.events[-1]["end_U"] = s.t, s.U
+                self.new_events.append("bulk_end")
+                self.cycles.append(Cycle(start_step=s.step, start_t=s.t))
+                self.slipped[:] = slipping
+        if self.n_steps % self.every == 0 or self.new_events:
+            u, v = s.u, s.v
+            el = 0.5 * float(u @ (ops.K @ u))
+            ke = 0.5 * float(v @ (ops.m * v))
+            h = self.hist
+            for k, val in (("step", s.step), ("t", s.t), ("dt", s.dt), ("U", s.U), ("F_T", s.F_T),
+                           ("F_N", s.P * self.L), ("N_sum", float(np.sum(s.N_base))), ("ratio", ratio),
+                           ("ell", ell), ("ell_inst", ell_inst), ("n_stuck", int(np.count_nonzero(~slipping))),
+                           ("max_slip_rate", vmax), ("work_in", W["rod"] + W["top"]), ("elastic", el),
+                           ("kinetic", ke), ("viscous", W["viscous"]), ("friction", W["friction"]),
+                           ("numerical", W["numerical"]), ("momentum_x", s.momentum_x),
+                           ("force_balance", force_res)):
+                h[k].append(val)
+            fi = self.iface
+            fi["t"].append(s.t)
+            fi["slip"].append(u[ops.base_x].copy())
+            fi["slip_rate"].append(s.v_base.copy())
+            fi["tau"].append(-s.f_base / ops.trib)
+            fi["p"].append(s.N_base / ops.trib)
+            fi["stuck"].append(~slipping)
+
+    # -- results ---------------------------------------------------------------------
+    def energy(self, u, v) -> dict:
+        ops = self.ops
+        el = 0.5 * float(u @ (ops.K @ u))
+        ke = 0.5 * float(v @ (ops.m * v))
+        W = self.W
+        w_in = W["rod"] + W["top"]
+        out = w_in - el - ke - W["viscous"] - W["friction"]
+        scale = abs(w_in) if w_in != 0 else 1.0
+        return {"work_in": w_in, "work_rod": W["rod"], "work_pressure": W["top"], "elastic": el,
+                "kinetic": ke, "viscous": W["viscous"], "friction": W["friction"],
+                "numerical": W["numerical"], "residual_rel": (out - W["numerical"]) / scale,
+                "residual_rel_physical": out / scale}
+
+    def summary(self) -> dict:
+        done = [c for c in self.cycles if not math.isnan(c.event_end_t) or not math.isnan(c.event_start_t)]
+        mu_M = [c.peak_ratio for c in done]
+        ell_c_qs, ell_c_2l = [], []
+        for c in done:
+            ell_c_qs.append(c.ell_qs * 1.0 if not math.isnan(c.ell_qs) else math.nan)
+            r, e = np.array(c.ratio_hist), np.array(c.ell_hist)
+            keep = e > 0.0
+            fit = two_line_fit(r[keep], e[keep]) if keep.sum() >= 6 else None
+            ell_c_2l.append(fit[1] * self.L if fit else math.nan)
+        steady = mu_M[1:]
+        if steady:
+            ms = float(np.mean(steady))
+            se = float(np.std(steady, ddof=1) / math.sqrt(len(steady))) if len(steady) > 1 else math.nan
+        else:
+            ms, se = math.nan, math.nan
+        return {
+            "mu_M": mu_M,
+            "U_at_mu_M": [c.peak_U for c in done],
+            "t_at_mu_M": [c.peak_t for c in done],
+            "mu_M_first": mu_M[0] if mu_M else math.nan,
+            "mu_M_steady": ms,
+            "mu_M_steady_stderr": se,
+            "ell_c": ell_c_qs,
+            "ell_c_two_line": ell_c_2l,
+            "precursors": list(self.precursors),
+            "events": list(self.events),
+            "n_slip_events": self.n_events,
+            "F_N": self.F_N,
+            "max_force_residual_rel": self.max_force_residual / self.F_N,
+        }
+
+    def arrays(self):
+        h = {k: np.asarray(v) for k, v in self.hist.items()}
+        fi = {k: np.asarray(v) for k, v in self.iface.items()}
+        fi["x"] = self.x.copy()
+        return h, fi

@@ -1,0 +1,223 @@
+"""Run the 2D block: wires operators, integrator, observables and writers; returns a Result.
+
+>>> from frictionfem import load_config, simulate
+>>> cfg = load_config("models/otsuki2013_2d.toml", ["loading.P_ext=0.004"])
+>>> res = simulate(cfg, out="runs/p4")          # doctest: +SKIP
+>>> res.summary["mu_M_first"]                    # doctest: +SKIP
+
+Stages: (1) P_ext is ramped on smoothly over ``loading.preload_time`` and held for as long
+again so that the block relaxes to static equilibrium (with friction active at the base);
+(2) the rod pushes with a velocity ramped smoothly from 0 to V over ``loading.ramp_time``;
+the run stops after ``loading.n_slip_events`` bulk-sliding events have ended, or when the
+rod displacement reaches ``loading.U_max``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .observables import Observer
+from .operators import build_operators, stresses
+from .steppers import ExplicitStepper, ImplicitStepper, Loading
+
+
+class WaveWarning(UserWarning):
+    """The start-up stress wave is not small against the frictional strength."""
+
+
+@dataclass
+class Result:
+    """Everything a run produced (the run folder holds the same)."""
+
+    config: object
+    summary: dict
+    history: dict
+    interface: dict
+    run_dir: Path | None = None
+    timing: dict = field(default_factory=dict)
+
+
+def wave_ratio(cfg) -> float:
+    """ρ c_p V_eff / (μ_S P_ext): amplitude of the start-up stress wave against the strength.
+
+    An abrupt start sends a wave of amplitude ρ·c_p·V; a smooth velocity ramp over
+    ``ramp_time`` longer than the transit time L/c_p reduces it to ≈ ρ c_p V (L/c_p)/ramp_time."""
+    from .operators import elastic_lame
+    lam, mu = elastic_lame(cfg.material.E, cfg.material.nu, cfg.material.plane)
+    cp = math.sqrt((lam + 2 * mu) / cfg.material.rho)
+    transit = cfg.geometry.L / cp
+    red = 1.0 if cfg.loading.ramp_time <= transit else transit / cfg.loading.ramp_time
+    return cfg.material.rho * cp * cfg.loading.V * red / (cfg.friction.mu_S * cfg.loading.P_ext)
+
+
+def check_wave(cfg) -> None:
+    mode = cfg.loading.wave_check
+    if mode == "off":
+        return
+    r = wave_ratio(cfg)
+    if r > 0.1:
+        msg = (f"the start-up stress wave (≈ ρ·c·V = {r:.2g} × μ_S·P_ext) is not small against the "
+               "frictional strength: the whole base may unstick at once. Raise loading.ramp_time "
+               "or lower loading.V (loading.wave_check = 'off' silences this).")
+        if mode == "error":
+            from ..config import ConfigError
+            raise ConfigError("loading.ramp_time: " + msg)
+        warnings.warn(msg, WaveWarning, stacklevel=3)
+
+
+def _snapshot_fields(ops, cfg, s):
+    st = stresses(ops, s.u, s.v, cfg)
+    nn = ops.mesh.p.shape[1]
+    base_state = -np.ones(nn, dtype=np.int8)
+    node_of_xdof = np.empty(ops.ndof, dtype=int)
+    node_of_xdof[ops.x_dofs] = np.arange(nn)
+    base_nodes = node_of_xdof[ops.base_x]
+    base_state[base_nodes] = (s.state == 0).astype(np.int8)
+    return {
+        "displacement": ops.nodal(s.u),
+        "velocity": ops.nodal(s.v),
+        "sigma_xx": st["sxx"], "sigma_zz": st["szz"], "sigma_xz": st["sxz"],
+        "von_mises": st["von_mises"],
+        "base_stuck": base_state,
+    }
+
+
+def simulate(config, out=None, force: bool = False, progress: bool = False) -> Result:
+    """Run the block model described by a validated :class:`frictionfem.config.Config`.
+
+    Parameters
+    ----------
+    config : Config
+    out : path or None
+        run folder to write (refused if it exists and is not empty, unless ``force``);
+        ``None`` writes nothing.
+    progress : bool
+        show a progress bar (tqdm) of bulk-slip events with t, U, F_T/F_N.
+    """
+    cfg = config
+    check_wave(cfg)
+    writer = None
+    run_dir = None
+    if out is not None:
+        from ..io import rundir
+        run_dir = rundir.prepare_run_dir(out, force=force)
+        rundir.write_text_atomic(run_dir / "config.toml", cfg.to_toml())
+        if cfg.output.vtk:
+            from ..io.vtk import PVDWriter
+            writer = PVDWriter(run_dir, name="fields")
+    wall0 = time.perf_counter()
+    ops = build_operators(cfg)
+    ld = Loading(cfg.loading.P_ext, cfg.loading.V, cfg.loading.preload_time, cfg.loading.ramp_time)
+    if cfg.solver.integrator == "implicit":
+        stepper = ImplicitStepper(ops, cfg, ld)
+    else:
+        stepper = ExplicitStepper(ops, cfg, ld)
+    obs = Observer(ops, cfg, ld.t_push)
+    n_target = cfg.loading.n_slip_events
+    U_max = cfg.loading.U_max
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=n_target, unit="event", desc="bulk slips", dynamic_ncols=True, mininterval=0.5)
+    next_snap = 0.0
+    stop_reason = "max_steps"
+    last = None
+    t_obs = 0.0
+    t_out = 0.0
+    try:
+        for s in stepper.run():
+            last = s
+            t0 = time.perf_counter()
+            obs.observe(s)
+            t1 = time.perf_counter()
+            t_obs += t1 - t0
+            if writer is not None and (s.t >= next_snap or obs.new_events):
+                writer.write(s.t, ops.points, ops.cells, point_data=_snapshot_fields(ops, cfg, s))
+                if s.t >= next_snap:
+                    next_snap = (math.floor(s.t / cfg.output.vtk_interval) + 1) * cfg.output.vtk_interval
+            t_out += time.perf_counter() - t1
+            if bar is not None:
+                if "bulk_end" in obs.new_events:
+                    bar.update(1)
+                if s.step % 25 == 0 or obs.new_events:
+                    bar.set_postfix_str(f"t={s.t:.1f} U={s.U:.3e} F_T/F_N={s.F_T / obs.F_N:.3f} dt={s.dt:.1e}")
+            if obs.n_events >= n_target:
+                stop_reason = "n_slip_events"
+                break
+            if s.U >= U_max:
+                stop_reason = "U_max"
+                break
+            if s.step >= cfg.solver.max_steps:
+                stop_reason = "max_steps"
+                break
+    finally:
+        if bar is not None:
+            bar.close()
+    wall = time.perf_counter() - wall0
+    summary = obs.summary()
+    summary.update({
+        "energy": obs.energy(last.u, last.v) if last is not None else {},
+        "n_steps": obs.n_steps,
+        "wall_time_s": wall,
+        "integrator": cfg.solver.integrator,
+        "stop_reason": stop_reason,
+        "t_end": last.t if last else 0.0,
+        "U_end": last.U if last else 0.0,
+        "ndof": ops.ndof,
+        "n_base_nodes": int(ops.base_x.size),
+        "mesh": {"nx": ops.nx, "nz": ops.nz},
+    })
+    if cfg.solver.integrator == "implicit":
+        summary["n_factorisations"] = stepper.n_factorisations
+        summary["rejected_steps"] = dict(stepper.rejections)
+    else:
+        summary["dt"] = stepper.dt
+    timing = dict(getattr(stepper, "timing", {}))
+    timing.update({"observables": t_obs, "output": t_out})
+    summary["timing_s"] = timing
+    hist, iface = obs.arrays()
+    res = Result(config=cfg, summary=summary, history=hist, interface=iface, run_dir=run_dir, timing=timing)
+    if run_dir is not None:
+        write_run(res, run_dir)
+    return res
+
+
+def write_run(res: Result, run_dir: Path) -> None:
+    """Write history.csv, interface.npz, plots/ and (last, as the completion mark) summary.json."""
+    from ..io import rundir
+    cfg = res.config
+    rundir.write_csv_atomic(run_dir / "history.csv", res.history)
+    rundir.save_npz_atomic(run_dir / "interface.npz", **res.interface)
+    if cfg.output.plots:
+        from ..io import plots
+        pdir = run_dir / "plots"
+        pdir.mkdir(exist_ok=True)
+        h, fi, sm = res.history, res.interface, res.summary
+        push = h["U"] > 0
+        peaks_U, peaks_r = sm["U_at_mu_M"], sm["mu_M"]
+        title = f"L={cfg.geometry.L:g}, H={cfg.geometry.H:g}, P_ext={cfg.loading.P_ext:g}"
+        plots.plot_ratio_vs_U(pdir / "ratio_vs_U.png", h["U"][push], h["ratio"][push], peaks_U, peaks_r,
+                              mu_S=cfg.friction.mu_S, mu_K=cfg.friction.mu_K, title=title,
+                              xlabel="rod displacement $U/H$", ylabel="$F_T/F_N$")
+        pr = [p["ratio"] for p in sm["precursors"]]
+        pl = [p["length"] / cfg.geometry.L for p in sm["precursors"]]
+        ell_c = [e / cfg.geometry.L for e in sm["ell_c"] if e == e]
+        plots.plot_front(pdir / "front_vs_ratio.png", h["ratio"][push], h["ell"][push] / cfg.geometry.L,
+                         pr, pl, ell_c, title=title, xlabel="$F_T/F_N$", ylabel=r"precursor front $\ell/L$")
+        tp = fi["t"] > (2.0 * cfg.loading.preload_time)
+        if tp.sum() >= 2:
+            plots.plot_xt(pdir / "slip_rate_xt.png", fi["x"], fi["t"][tp], np.abs(fi["slip_rate"][tp]),
+                          label="|slip rate|", unit=r"$\sqrt{E/\rho}$", xlabel="$x/H$",
+                          tlabel=r"$t$ ($H\sqrt{\rho/E}$)", title=title)
+        e = res.history
+        plots.plot_series(pdir / "energy.png", e["t"], {
+            "work in": e["work_in"], "elastic": e["elastic"], "kinetic": e["kinetic"],
+            "viscous": e["viscous"], "friction": e["friction"], "numerical": e["numerical"]},
+            xlabel=r"$t$ ($H\sqrt{\rho/E}$)", ylabel="energy per unit depth ($EH^2$)", title=title)
+    rundir.write_json_atomic(run_dir / "summary.json", res.summary)
