@@ -577,10 +577,15 @@ class Solver(_Section):
     SECTION: ClassVar[str] = "solver"
 
     integrator: str = _str("implicit", "time integrator", choices=("implicit", "explicit"))
+    scheme: str = _str(
+        "bdf2",
+        "implicit scheme: 'bdf2' (second order, L-stable, default) or 'theta' (the θ-method with solver.theta)",
+        choices=("bdf2", "theta"),
+    )
     theta: float = _float(0.75, "theta-method parameter (implicit; 0.5 = trapezoidal, 1 = backward Euler)", ge=0.5, le=1.0)
     dt_max: float = _float(2.0, "largest time step", gt=0.0)
     dt_min: float = _float(1e-6, "smallest time step", gt=0.0, allowed="0 < dt_min < solver.dt_max")
-    rtol: float = _float(1e-3, "adaptive step tolerance", gt=0.0, lt=1.0)
+    rtol: float = _float(5e-4, "adaptive step tolerance (F_T/F_N may change by rtol·mu_S per step)", gt=0.0, lt=1.0)
     friction_tol: float = _float(1e-10, "stick/slip solve tolerance", gt=0.0, lt=1e-2)
     max_iter: int = _int(100, "maximum stick/slip iterations per step", ge=1, le=10000)
     cfl: float = _float(0.5, "explicit: fraction of the stable time step", gt=0.0, le=1.0)

@@ -52,10 +52,11 @@ EXPECTED_DEFAULTS = {
     "mesh": {"element_size": 0.025},
     "solver": {
         "integrator": "implicit",
+        "scheme": "bdf2",
         "theta": 0.75,
         "dt_max": 2.0,
         "dt_min": 1e-6,
-        "rtol": 1e-3,
+        "rtol": 5e-4,
         "friction_tol": 1e-10,
         "max_iter": 100,
         "cfl": 0.5,
@@ -582,6 +583,7 @@ _PLAUSIBLE = {
     "mesh": {"element_size": _fl(1e-3, 0.3)},
     "solver": {
         "integrator": st.sampled_from(["implicit", "explicit"]),
+        "scheme": st.sampled_from(["bdf2", "theta"]),
         "theta": _fl(0.5, 1),
         "dt_max": _fl(1e-3, 10),
         "dt_min": _fl(1e-12, 1e-2),

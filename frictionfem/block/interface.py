@@ -112,94 +112,97 @@ class ContactSolution:
     N: np.ndarray        # normal force per node (compression > 0; 0 where lifted)
     v: np.ndarray        # tangential slip velocity per node
     vz: np.ndarray       # normal velocity per node
-    state: np.ndarray    # -1/+1 slipping, 0 stuck (meaningless where lifted)
+    state: np.ndarray    # -1/+1 slipping, 0 stuck, 2 lifted off
     contact: np.ndarray  # True where the node touches the substrate
     iterations: int
 
 
-def solve_contact_interface(vx_tr, vz_tr, vz_target, G2, f0, N0, state0, contact0, law, mu_S, mu_K, v_c,
+def solve_contact_interface(V_tr, vz_target, S, v0, state0, law, mu_S, mu_K, v_c,
                             unilateral=True, tol=1e-10, max_iter=100) -> ContactSolution:
-    """Stick/slip *and* contact/lift-off of the base nodes in one step.
+    """Stick/slip *and* contact/lift-off of the n base nodes in one step, in velocity form.
 
-    Unknowns are the tangential and normal nodal forces ``F = [f; N]`` on the block; the
-    base velocities respond as ``[v; v_z] = [v_tr; v_z,tr] + G2 F``.  A node in contact has
-    ``v_z = vz_target`` (the velocity that closes its gap at the end of the step) and
-    ``N >= 0``; a lifted node has ``N = 0, f = 0`` and a non-negative gap.  With
-    ``unilateral=False`` no node may lift (the caller reports a tensile N).  The tangential
-    law is that of :func:`solve_interface` with the normal force N of the same solve.
+    ``S`` (2n×2n, symmetric positive definite) is the step's dynamic stiffness of the base
+    DOFs ``[x-DOFs; z-DOFs]``: the nodal forces on the block that produce base velocities
+    ``V`` are ``F = S (V − V_tr)``, ``V_tr`` being the velocities with no base forces.
+    Per node:
+
+    * contact, stuck:   v = 0, v_z = vz_target (closes the gap at the end of the step),
+      |f| <= μ_S N with N = F_z >= 0;
+    * contact, slipping: v_z = vz_target, f = −μ(|v|) N sign(v);
+    * lifted (``unilateral`` only): f = 0, N = 0, and the gap stays open (v_z >= vz_target).
+
+    Only the velocities of slipping and lifted nodes are unknown, so each Newton iteration
+    solves a system the size of the slipping zone (none at all while the base is stuck);
+    the active sets are updated as in a return mapping: stuck nodes over μ_S N slip against
+    their force, slipping nodes whose velocity reverses stick, contact nodes with N < 0 lift
+    (unilateral), lifted nodes whose gap would close land.  ``v0`` is the warm start
+    (previous slip velocities), ``state0`` the previous states (2 = lifted).
     """
-    n = vx_tr.size
-    F = np.concatenate([np.asarray(f0, float), np.asarray(N0, float)])
-    s = np.array(state0, dtype=np.int8, copy=True)
-    c = np.array(contact0, dtype=bool, copy=True)
-    gd = np.diag(G2).copy()
-    eye = np.eye(2 * n)
-    v_all_tr = np.concatenate([vx_tr, vz_tr])
+    n = vz_target.size
+    s = np.where(state0 == 2, 0, state0).astype(np.int8)
+    c = np.asarray(state0) != 2
+    V = np.concatenate([np.where((s != 0) | ~c, v0, 0.0), vz_target])
     ix = np.arange(n)
-    iz = n + ix
     it = 0
     for outer in range(max_iter):
-        for inner in range(30):
-            it += 1
-            V = v_all_tr + G2 @ F
-            f, N = F[:n], F[n:]
-            v, vz = V[:n], V[n:]
-            fscale = mu_S * max(np.max(np.abs(N)), 1e-300)
-            r = np.empty(2 * n)
-            J = np.zeros((2 * n, 2 * n))
-            # normal rows
-            r[iz[c]] = (vz[c] - vz_target[c]) / gd[iz[c]]
-            J[iz[c]] = G2[iz[c]] / gd[iz[c], None]
-            r[iz[~c]] = N[~c]
-            J[iz[~c]] = eye[iz[~c]]
-            # tangential rows
-            lift = ~c
-            stk = c & (s == 0)
-            slp = c & (s != 0)
-            r[ix[lift]] = f[lift]
-            J[ix[lift]] = eye[ix[lift]]
-            r[ix[stk]] = v[stk] / gd[ix[stk]]
-            J[ix[stk]] = G2[ix[stk]] / gd[ix[stk], None]
-            if slp.any():
-                w = np.maximum(s[slp] * v[slp], 0.0)
+        slp = c & (s != 0)
+        lift = ~c
+        kx = np.flatnonzero(slp | lift)
+        kz = np.flatnonzero(lift)
+        U = np.concatenate([kx, n + kz])
+        V[ix[c & (s == 0)]] = 0.0
+        V[n + ix[c]] = vz_target[c]
+        if U.size:
+            rows_slip = np.flatnonzero(slp)
+            rows = np.concatenate([rows_slip, np.flatnonzero(lift), n + kz])
+            SU = S[:, U]
+            # column of each slipping node's own x-velocity among the unknowns
+            col_of = -np.ones(2 * n, dtype=int)
+            col_of[U] = np.arange(U.size)
+            cs = col_of[rows_slip]
+            ss = s[rows_slip].astype(float)
+            for inner in range(40):
+                it += 1
+                Fv = S @ (V - V_tr)
+                Fz = Fv[n + rows_slip]
+                w = np.maximum(ss * V[rows_slip], 0.0)
                 if law == "amontons":
                     mus, dm = np.full(w.size, mu_K), np.zeros(w.size)
                 else:
                     mus, dm = mu(w, law, mu_S, mu_K, v_c), dmu(w, law, mu_S, mu_K, v_c)
-                r[ix[slp]] = f[slp] + s[slp] * mus * N[slp]
-                J[ix[slp]] = eye[ix[slp]] + (dm * N[slp])[:, None] * G2[ix[slp]]
-                J[ix[slp], iz[slp]] += s[slp] * mus
-            if np.max(np.abs(r), initial=0.0) <= tol * fscale:
-                break
-            F = F + np.linalg.solve(J, -r)
-            Vn = v_all_tr + G2 @ F
-            if np.any(s[slp] * Vn[:n][slp] < 0.0):
-                break
-        else:
-            raise InterfaceNotConverged("Newton did not converge for a fixed contact/stick/slip set")
-        V = v_all_tr + G2 @ F
-        f, N = F[:n], F[n:]
-        v, vz = V[:n], V[n:]
+                r = np.concatenate([Fv[rows_slip] + ss * mus * Fz, Fv[rows[rows_slip.size:]]])
+                fscale = mu_S * max(np.max(np.abs(Fv[n:])), 1e-300)
+                if np.max(np.abs(r)) <= tol * fscale:
+                    break
+                J = SU[rows].copy()
+                if rows_slip.size:
+                    J[:rows_slip.size] += (ss * mus)[:, None] * SU[n + rows_slip]
+                    J[np.arange(rows_slip.size), cs] += dm * Fz
+                V[U] += np.linalg.solve(J, -r)
+                if np.any(ss * V[rows_slip] < 0.0):
+                    break
+            else:
+                raise InterfaceNotConverged("Newton did not converge for a fixed contact/stick/slip set")
+        Fv = S @ (V - V_tr)
+        f, N = Fv[:n], Fv[n:]
         fscale = mu_S * max(np.max(np.abs(N)), 1e-300)
         changed = False
         if unilateral:
             release = c & (N < 0.0)
-            close = (~c) & (vz < vz_target)          # the gap would close past zero
-            if release.any() or close.any():
+            land = (~c) & (V[n:] < vz_target)
+            if release.any() or land.any():
                 changed = True
-                c[release] = False
-                c[close] = True
-                s[close] = 0
-                F[ix[release]] = 0.0
-                F[iz[release]] = 0.0
+                c = (c & ~release) | land
+                s[land | release] = 0
         over = c & (s == 0) & (np.abs(f) > mu_S * np.maximum(N, 0.0) + tol * fscale)
-        rev = c & (s != 0) & (s * v <= 0.0)
+        rev = c & (s != 0) & (s * V[:n] <= 0.0)
         if over.any() or rev.any():
             changed = True
             s[over] = -np.sign(f[over]).astype(np.int8)
+            V[ix[over]] = 0.0
             s[rev] = 0
         if not changed:
-            s = np.where(c, s, 0).astype(np.int8)
-            return ContactSolution(f=F[:n].copy(), N=F[n:].copy(), v=np.where(c & (s == 0), 0.0, v), vz=vz,
-                                   state=np.where(c, s, 2).astype(np.int8), contact=c, iterations=it)
+            state = np.where(c, s, 2).astype(np.int8)
+            return ContactSolution(f=f.copy(), N=N.copy(), v=V[:n].copy(), vz=V[n:].copy(), state=state,
+                                   contact=c.copy(), iterations=it)
     raise InterfaceNotConverged(f"contact/stick/slip set did not settle in {max_iter} iterations")

@@ -94,6 +94,7 @@ def _front(flags: np.ndarray, x: np.ndarray, L: float) -> float:
 class Cycle:
     start_step: int
     start_t: float
+    start_U: float = 0.0
     peak_ratio: float = -math.inf
     peak_t: float = math.nan
     peak_U: float = math.nan
@@ -107,7 +108,7 @@ class Cycle:
 class Observer:
     """Accumulates the observables of one run (see the module docstring)."""
 
-    def __init__(self, ops, cfg, t_push: float):
+    def __init__(self, ops, cfg, t_push: float, record_every: int | None = None):
         self.ops, self.cfg = ops, cfg
         self.t_push = t_push
         self.L = cfg.geometry.L
@@ -118,7 +119,7 @@ class Observer:
         # largest slip rate exceeds ten times that (or v_c, whichever is smaller)
         self.fast_rate = min(cfg.friction.v_c, 10.0 * cfg.loading.V)
         self.min_precursor = 2.0 * cfg.mesh.element_size
-        self.every = cfg.output.history_every
+        self.every = record_every or cfg.output.history_every
         self.hist: dict[str, list] = {k: [] for k in (
             "step", "t", "dt", "U", "F_T", "F_N", "N_sum", "ratio", "ell", "ell_inst", "n_stuck",
             "max_slip_rate", "work_in", "elastic", "kinetic", "viscous", "friction", "numerical",
@@ -140,6 +141,7 @@ class Observer:
 
     @property
     def n_events(self) -> int:
+        """Bulk-sliding events that have ended (the block stuck again)."""
         return sum(1 for e in self.events if not math.isnan(e["end_t"]))
 
     def observe(self, s) -> None:
@@ -154,22 +156,28 @@ class Observer:
         W["numerical"] += s.dD_num
         dt = s.t - self._prev_t
         dmom = (s.momentum_x - self._prev_mom) / dt if dt > 0 else 0.0
-        force_res = s.F_T + float(np.sum(s.f_base)) - dmom
+        ex = s.extra
+        if "force_residual" in ex:      # a chunk of explicit steps: its own impulse balance
+            force_res = ex["force_residual"]
+        else:
+            force_res = s.F_T + float(np.sum(s.f_base)) - dmom
         self.max_force_residual = max(self.max_force_residual, abs(force_res))
         self._prev_mom, self._prev_t = s.momentum_x, s.t
         ratio = s.F_T / self.F_N
         slipping = s.state != 0
         pushing = s.t > self.t_push
         if pushing and not self.cycles:
-            self.cycles.append(Cycle(start_step=s.step, start_t=s.t))
+            self.cycles.append(Cycle(start_step=s.step, start_t=s.t, start_U=s.U))
             self.slipped[:] = False
         if pushing:
-            self.slipped |= slipping
+            self.slipped |= ex.get("slipped_any", slipping)
         ell = _front(self.slipped, self.x, self.L) if pushing else 0.0
         ell_inst = _front(slipping, self.x, self.L)
-        vmax = float(np.max(np.abs(s.v_base), initial=0.0))
+        vmax = ex.get("max_slip_rate", float(np.max(np.abs(s.v_base), initial=0.0)))
         if pushing:
             cyc = self.cycles[-1]
+            if "F_T_max" in ex and ex["F_T_max"] / self.F_N > max(cyc.peak_ratio, ratio):
+                cyc.peak_ratio, cyc.peak_t, cyc.peak_U = ex["F_T_max"] / self.F_N, ex["t_at_max"], ex["U_at_max"]
             if ratio > cyc.peak_ratio:
                 cyc.peak_ratio, cyc.peak_t, cyc.peak_U = ratio, s.t, s.U
             if not self.in_event:
@@ -189,7 +197,7 @@ class Observer:
                         self.new_events.append("precursor")
                     self.ep_active, self.ep_max = False, 0.0
             # bulk sliding
-            if not self.in_event and slipping.all():
+            if not self.in_event and (slipping.all() or ex.get("all_slipped", False)):
                 self.in_event = True
                 cyc.event_start_t = s.t
                 self.events.append({"start_t": s.t, "start_U": s.U, "end_t": math.nan, "end_U": math.nan,
@@ -201,7 +209,7 @@ class Observer:
                 cyc.event_end_t = s.t
                 self.events[-1]["end_t"], self.events[-1]["end_U"] = s.t, s.U
                 self.new_events.append("bulk_end")
-                self.cycles.append(Cycle(start_step=s.step, start_t=s.t))
+                self.cycles.append(Cycle(start_step=s.step, start_t=s.t, start_U=s.U))
                 self.slipped[:] = slipping
         if self.n_steps % self.every == 0 or self.new_events:
             u, v = s.u, s.v
@@ -265,7 +273,8 @@ class Observer:
             "ell_c_two_line": ell_c_2l,
             "precursors": list(self.precursors),
             "events": list(self.events),
-            "n_slip_events": self.n_events,
+            "n_slip_events": len(self.events),
+            "n_slip_events_ended": self.n_events,
             "F_N": self.F_N,
             "max_force_residual_rel": self.max_force_residual / self.F_N,
         }

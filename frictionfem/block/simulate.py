@@ -118,6 +118,8 @@ def simulate(config, out=None, force: bool = False, progress: bool = False) -> R
         stepper = ImplicitStepper(ops, cfg, ld)
     else:
         stepper = ExplicitStepper(ops, cfg, ld)
+    # explicit steps are tiny: the stepper reports chunks of ~0.05 time units, and what the
+    # observables need from inside a chunk (peak F_T, slipped nodes) comes with each report
     obs = Observer(ops, cfg, ld.t_push)
     n_target = cfg.loading.n_slip_events
     U_max = cfg.loading.U_max
@@ -150,6 +152,14 @@ def simulate(config, out=None, force: bool = False, progress: bool = False) -> R
             if obs.n_events >= n_target:
                 stop_reason = "n_slip_events"
                 break
+            if len(obs.events) >= n_target and obs.in_event:
+                # the last wanted bulk slip has not re-stuck: once it has lasted as long (in
+                # rod travel) as the loading that led to it, call it steady sliding
+                ev = obs.events[-1]
+                cyc_U0 = obs.cycles[-1].start_U
+                if s.U - ev["start_U"] >= max(ev["start_U"] - cyc_U0, 1e-12):
+                    stop_reason = "steady_sliding"
+                    break
             if s.U >= U_max:
                 stop_reason = "U_max"
                 break
@@ -178,6 +188,7 @@ def simulate(config, out=None, force: bool = False, progress: bool = False) -> R
         summary["rejected_steps"] = dict(stepper.rejections)
     else:
         summary["dt"] = stepper.dt
+        summary["n_substeps"] = stepper.n_substeps
     timing = dict(getattr(stepper, "timing", {}))
     timing.update({"observables": t_obs, "output": t_out})
     summary["timing_s"] = timing

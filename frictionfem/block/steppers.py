@@ -42,7 +42,6 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from ..friction import local_slip_speed
 from .interface import InterfaceNotConverged, TensileContact, solve_contact_interface
 
 
@@ -126,6 +125,7 @@ class ImplicitStepper:
     """Adaptive implicit θ-scheme with exact stick (see the module docstring)."""
 
     max_switch = 2
+    max_dense_bytes = 256 * 2 ** 20
 
     def __init__(self, ops, cfg, loading: Loading):
         self.ops, self.cfg, self.loading = ops, cfg, loading
@@ -147,6 +147,8 @@ class ImplicitStepper:
         posP = -np.ones(n, dtype=int)
         posP[self.P] = np.arange(self.P.size)
         self.rod_locP = posP[ops.rod_x]
+        self.zx_locP = posP[ops.fixed_z_extra]
+        self.scheme = cfg.solver.scheme
         self.M = sp.diags(ops.m).tocsr()
         self._cache: dict[int, dict] = {}
         # smallest step worth resolving stick/slip switches at: a quarter of the shear-wave
@@ -158,15 +160,29 @@ class ImplicitStepper:
         self.rejections = {"interface": 0, "ratio": 0, "velocity": 0, "switch": 0}
 
     # -- per step size ---------------------------------------------------------------
-    def level(self, k: int) -> dict:
-        if k in self._cache:
-            return self._cache[k]
+    def coefficients(self, dt: float, omega: float | None):
+        """(a_M, a_C, c_u): A = a_M M + a_C (C + c_u K) and u₁ = c_u v₁ + d.
+
+        θ-scheme: (1/Δt, θ, θΔt).  BDF2 with step ratio ω = Δt/Δt_prev (ω = None: the
+        first step, BDF1): α0 = (1+2ω)/((1+ω)Δt), coefficients (α0, 1, 1/α0)."""
+        if self.scheme == "theta":
+            return 1.0 / dt, self.theta, self.theta * dt
+        if omega is None:
+            a0 = 1.0 / dt
+        else:
+            a0 = (1.0 + 2.0 * omega) / ((1.0 + omega) * dt)
+        return a0, 1.0, 1.0 / a0
+
+    def level(self, k: int, omega: float | None = None) -> dict:
+        key = (k, None if (omega is None or self.scheme == "theta") else round(omega, 12))
+        if key in self._cache:
+            return self._cache[key]
         import time
         dt = self.dt_max * 2.0 ** (-k)
-        th = self.theta
+        aM, aC, cu = self.coefficients(dt, key[1])
         ops = self.ops
         t0 = time.perf_counter()
-        A = (self.M / dt + th * ops.C + (th * th * dt) * ops.K).tocsr()
+        A = (aM * self.M + aC * ops.C + (aC * cu) * ops.K).tocsr()
         AFF = A[self.F][:, self.F].tocsc()
         lu = spla.splu(AFF, permc_spec="MMD_AT_PLUS_A")
         t1 = time.perf_counter()
@@ -178,42 +194,58 @@ class ImplicitStepper:
         APP = A[self.P][:, self.P].tocsr()
         G2 = X[bl, :]
         G2 = 0.5 * (G2 + G2.T)
+        S = np.linalg.inv(G2)
+        S = 0.5 * (S + S.T)
         t2 = time.perf_counter()
         self.timing["factorise"] += t1 - t0
         self.timing["condense"] += t2 - t1
         self.n_factorisations += 1
-        lev = {"dt": dt, "lu": lu, "G2": G2, "APF": APF, "APP": APP}
-        self._cache[k] = lev
+        # keep A⁻¹E (dense) when small: then the trial base velocities are Xᵀb and a step
+        # needs a single back-substitution
+        keep = X.nbytes <= self.max_dense_bytes
+        lev = {"dt": dt, "lu": lu, "S": S, "APF": APF, "APP": APP, "X": X if keep else None, "bl": bl,
+               "coef": (aM, aC, cu)}
+        self._cache[key] = lev
         return lev
 
     # -- one step --------------------------------------------------------------------
-    def step(self, k, t, u, v, f0, N0, s0):
+    def step(self, k, t, u, v, u_prev, v_prev, omega, v0, s0):
         import time
         ops, th, L = self.ops, self.theta, self.loading
-        lev = self.level(k)
+        lev = self.level(k, omega)
         dt = lev["dt"]
+        aM, aC, cu = lev["coef"]
         t1 = t + dt
         P0, P1 = L.pressure(t), L.pressure(t1)
-        Ku = ops.K @ u
-        F0 = P0 * ops.f_top - Ku - ops.C @ v
-        b = ops.m * v / dt + (1 - th) * F0 + th * (P1 * ops.f_top - Ku - (dt * (1 - th)) * (ops.K @ v))
+        m = ops.m
+        if self.scheme == "theta":
+            d = u + dt * (1 - th) * v
+            F0 = P0 * ops.f_top - ops.K @ u - ops.C @ v
+            b = m * v / dt + (1 - th) * F0 + th * (P1 * ops.f_top - ops.K @ d)
+        else:
+            if omega is None:
+                a1, a2 = -1.0 / dt, 0.0
+            else:
+                a1 = -(1.0 + omega) / dt
+                a2 = omega * omega / ((1.0 + omega) * dt)
+            d = -(a1 * u + a2 * u_prev) / aM
+            b = P1 * ops.f_top - m * (a1 * v + a2 * v_prev) - ops.K @ d
+        # u₁ = cu v₁ + d: the prescribed displacements fix the prescribed velocities
         vP = np.zeros(self.P.size)
-        U0, U1 = L.U(t), L.U(t1)
-        urod0 = u[ops.rod_x]
-        vP[self.rod_locP] = (U1 - urod0 - dt * (1 - th) * v[ops.rod_x]) / (th * dt)
+        U1 = L.U(t1)
+        vP[self.rod_locP] = (U1 - d[ops.rod_x]) / cu
+        vP[self.zx_locP] = -d[ops.fixed_z_extra] / cu
         bF = b[self.F] - lev["APF"].T @ vP
         ts = time.perf_counter()
-        vF_tr = lev["lu"].solve(bF)
+        if lev["X"] is not None:
+            V_tr = lev["X"].T @ bF
+        else:
+            V_tr = lev["lu"].solve(bF)[lev["bl"]]
         ti = time.perf_counter()
-        vx_tr = vF_tr[self.b_loc]
-        vz_tr = vF_tr[self.bz_loc]
-        uz0, vz0 = u[ops.base_z], v[ops.base_z]
-        vz_target = -(uz0 + dt * (1 - th) * vz0) / (th * dt)
+        vz_target = -d[ops.base_z] / cu
         law, mu_S, mu_K, v_c = _friction_args(self.cfg)
-        s_in = np.where(s0 == 2, 0, s0).astype(np.int8)
-        sol = solve_contact_interface(vx_tr, vz_tr, vz_target, lev["G2"], f0, N0, s_in, s0 != 2,
-                                      law, mu_S, mu_K, v_c, unilateral=self.unilateral,
-                                      tol=self.tol, max_iter=self.max_iter)
+        sol = solve_contact_interface(V_tr, vz_target, lev["S"], v0, s0, law, mu_S, mu_K, v_c,
+                                      unilateral=self.unilateral, tol=self.tol, max_iter=self.max_iter)
         tf = time.perf_counter()
         if not self.unilateral and np.any(sol.N < 0.0) and P1 > 0:
             i = int(np.argmin(sol.N))
@@ -228,26 +260,33 @@ class ImplicitStepper:
         te = time.perf_counter()
         self.timing["solve"] += (ti - ts) + (te - tf)
         self.timing["interface"] += tf - ti
-        v1 = np.zeros_like(v)
+        v1 = np.empty_like(v)
         v1[self.F] = vF
         v1[self.P] = vP
         R = lev["APF"] @ vF + lev["APP"] @ vP - b[self.P]
         F_T = float(R[self.rod_locP].sum())
-        du = dt * ((1 - th) * v + th * v1)
-        u1 = u + du
+        u1 = cu * v1 + d
         u1[ops.rod_x] = U1  # exact (removes round-off drift)
-        vb = v1[ops.base_x].copy()
-        # energy increments (exact identity of the scheme, see docs)
-        vth = du / dt
-        dW_rod = float(R[self.rod_locP] @ du[ops.rod_x])
-        dW_top = float(((1 - th) * P0 + th * P1) * (ops.f_top @ du))
-        dD_visc = float(dt * (vth @ (ops.C @ vth)))
-        # friction (and, when a lifted node lands, the contact impulse) dissipate
-        dD_fric = float(-(sol.f @ du[ops.base_x]) - (sol.N @ du[ops.base_z]))
-        dv = v1 - v
-        dD_num = float((th - 0.5) * (du @ (ops.K @ du) + dv @ (ops.m * dv)))
         if self.unilateral:
             u1[ops.base_z] = np.where(sol.contact, 0.0, np.maximum(u1[ops.base_z], 0.0))
+        vb = v1[ops.base_x].copy()
+        du = u1 - u
+        dW_rod = float(R[self.rod_locP] @ du[ops.rod_x])
+        # friction (and, when a lifted node lands, the contact impulse) dissipate
+        dD_fric = float(-(sol.f @ du[ops.base_x]) - (sol.N @ du[ops.base_z]))
+        if self.scheme == "theta":
+            # exact energy identity of the θ-scheme (see the docs)
+            vth = du / dt
+            dW_top = float(((1 - th) * P0 + th * P1) * (ops.f_top @ du))
+            dD_visc = float(dt * (vth @ (ops.C @ vth)))
+            dv = v1 - v
+            dD_num = float((th - 0.5) * (du @ (ops.K @ du) + dv @ (m * dv)))
+        else:
+            # BDF2: the physical powers over the step; its (small) numerical dissipation shows
+            # up as the residual of the budget
+            dW_top = float(P1 * (ops.f_top @ du))
+            dD_visc = float(du @ (ops.C @ v1))
+            dD_num = 0.0
         return dict(t=t1, dt=dt, u=u1, v=v1, U=U1, F_T=F_T, P=P1, f=sol.f, N=sol.N, vb=vb,
                     s=sol.state, it=sol.iterations, dW_rod=dW_rod, dW_top=dW_top,
                     dD_visc=dD_visc, dD_fric=dD_fric, dD_num=dD_num)
@@ -257,24 +296,25 @@ class ImplicitStepper:
         n = ops.ndof
         u = np.zeros(n)
         v = np.zeros(n)
+        u_prev, v_prev = u, v
         nb = ops.base_x.size
         f = np.zeros(nb)
-        N = np.zeros(nb)
         s = np.zeros(nb, dtype=np.int8)
         t = 0.0
-        # start small: the pressure ramp begins smoothly, no need, but the first steps of the
-        # push are resolved by the controller anyway
+        h_prev = None
         k = 0
         kmax = max(0, int(math.ceil(math.log2(self.dt_max / self.dt_min))))
         FN = cfg.loading.P_ext * cfg.geometry.L
-        mu_S, v_c = cfg.friction.mu_S, cfg.friction.v_c
+        mu_S = cfg.friction.mu_S
         ratio0 = 0.0
         vb0 = np.zeros(nb)
         step = 0
         rejected = 0
         while t < t_end:
+            h = self.dt_max * 2.0 ** (-k)
+            omega = None if h_prev is None else h / h_prev
             try:
-                r = self.step(k, t, u, v, f, N, s)
+                r = self.step(k, t, u, v, u_prev, v_prev, omega, vb0, s)
             except InterfaceNotConverged:
                 if k >= kmax:
                     raise
@@ -288,7 +328,7 @@ class ImplicitStepper:
             dvb = np.max(np.abs(r["vb"] - vb0), initial=0.0)
             nswitch = int(np.count_nonzero(r["s"] != s))
             lim_r = self.rtol * mu_S
-            lim_v = 0.25 * (vmax + v_c)
+            lim_v = 250.0 * self.rtol * (vmax + self.cfg.loading.V)
             q = max(dratio / lim_r, dvb / lim_v)
             switch_ok = nswitch <= self.max_switch or r["dt"] <= self.dt_front
             if (q > 1.0 or not switch_ok) and k < kmax:
@@ -302,7 +342,9 @@ class ImplicitStepper:
                 rejected += 1
                 continue
             step += 1
-            t, u, v, f, N, s = r["t"], r["u"], r["v"], r["f"], r["N"], r["s"]
+            u_prev, v_prev = u, v
+            h_prev = r["dt"]
+            t, u, v, f, s = r["t"], r["u"], r["v"], r["f"], r["s"]
             ratio0, vb0 = ratio1, r["vb"]
             yield StepState(step=step, t=t, dt=r["dt"], u=u, v=v, U=r["U"], F_T=r["F_T"], P=r["P"],
                             f_base=f, N_base=r["N"], v_base=r["vb"], state=s,
@@ -316,66 +358,71 @@ class ImplicitStepper:
 
 
 class ExplicitStepper:
-    """Central difference with lumped mass and exact node-wise stick (the reference)."""
+    """Central difference with lumped mass and exact node-wise stick (the reference).
+
+    The step loop runs compiled (:mod:`.explicit_kernel`) in chunks of about
+    ``record_dt`` time units; one :class:`StepState` is reported per chunk, carrying in
+    ``extra`` what the chunk saw (largest F_T, nodes that slipped, whole base slipping)."""
+
+    record_dt = 0.05
 
     def __init__(self, ops, cfg, loading: Loading):
         self.ops, self.cfg, self.loading = ops, cfg, loading
         self.dt = cfg.solver.cfl * stable_dt(ops)
+        self.chunk = max(1, int(round(self.record_dt / self.dt)))
         self.timing = {"step": 0.0}
+        self.n_substeps = 0
 
     def run(self, t_end=math.inf):
+        import time
+        from .explicit_kernel import LAW_IDS, explicit_chunk
         ops, cfg, L = self.ops, self.cfg, self.loading
-        law, mu_S, mu_K, v_c = _friction_args(cfg)
+        fr = cfg.friction
         n = ops.ndof
         dt = self.dt
-        m = ops.m
+        K, C = ops.K.tocsr(), ops.C.tocsr()
+        K.sort_indices()
+        C.sort_indices()
         u = np.zeros(n)
-        vh = np.zeros(n)          # v at t - dt/2
-        t = 0.0
+        vh = np.zeros(n)
         nb = ops.base_x.size
-        bx, bz, rx = ops.base_x, ops.base_z, ops.rod_x
-        zfix = np.concatenate([bz, ops.fixed_z_extra])
-        s = np.zeros(nb, dtype=np.int8)
+        fb = np.zeros(nb)
+        N = np.zeros(nb)
+        state = np.zeros(nb, dtype=np.int8)
+        t = 0.0
         step = 0
-        c = dt / m[bx]
+        mx = ops.m[ops.x_dofs]
+        mom0 = 0.0
         while t < t_end:
-            P0 = L.pressure(t)
-            Fint = P0 * ops.f_top - ops.K @ u - ops.C @ vh
-            vn = vh + dt * Fint / m
-            # base normal: keep v_z = 0; reaction R_z = -Fint_z
-            N = -Fint[bz]
-            vn[zfix] = 0.0
-            # rod: exact displacement U(t+dt)
-            U1 = L.U(t + dt)
-            vrod = (U1 - u[rx]) / dt
-            R_rod = m[rx] * (vrod - vh[rx]) / dt - Fint[rx]
-            vn[rx] = vrod
-            # base friction, node by node
-            a = vn[bx]
-            if np.any(N < 0.0) and P0 > 0:
-                i = int(np.argmin(N))
+            slipped = np.zeros(nb, dtype=np.bool_)
+            acc = np.zeros(9)
+            t_start = t
+            u_base0 = u[ops.base_x].copy()
+            t0 = time.perf_counter()
+            t, all_once, vmax, tensile = explicit_chunk(
+                self.chunk, t, dt, u, vh, ops.m, K.indptr, K.indices, K.data, C.indptr, C.indices, C.data,
+                ops.f_top, L.P_ext, L.preload_time, L.V, L.t_push, L.ramp_time,
+                ops.base_x, ops.base_z, ops.rod_x, ops.fixed_z_extra, LAW_IDS[fr.law], fr.mu_S, fr.mu_K, fr.v_c,
+                fr.contact == "unilateral", fb, N, state, slipped, acc)
+            self.timing["step"] += time.perf_counter() - t0
+            self.n_substeps += self.chunk
+            if tensile >= 0:
                 raise TensileContact(
-                    f"base normal force turned tensile at x = {ops.base_xcoord[i]:.4g} (t = {t:.6g})")
-            w = local_slip_speed(a, c, np.maximum(N, 0.0), law, mu_S, mu_K, v_c)
-            vb = np.sign(a) * w
-            fb = (vb - a) / c
-            vn[bx] = vb
-            s = np.where(w > 0.0, np.sign(a), 0).astype(np.int8)
-            du = dt * vn
-            vmid = 0.5 * (vh + vn)
-            dW_rod = float(R_rod @ du[rx])
-            dW_top = float(P0 * (ops.f_top @ du))
-            dD_visc = float(dt * (vh @ (ops.C @ vn)))
-            dD_fric = float(-(fb @ du[bx]))
-            u = u + du
-            t = t + dt
+                    f"base normal force turned tensile at x = {ops.base_xcoord[tensile]:.4g} (t = {t:.6g}); "
+                    "set friction.contact = 'unilateral' to let the base lift off")
             step += 1
-            yield StepState(step=step, t=t, dt=dt, u=u, v=vn, U=U1, F_T=float(R_rod.sum()), P=P0,
-                            f_base=fb, N_base=N, v_base=vb, state=s,
-                            dW_rod=dW_rod, dW_top=dW_top, dD_visc=dD_visc, dD_fric=dD_fric,
-                            dD_num=0.0, momentum_x=float(m[ops.x_dofs] @ vn[ops.x_dofs]),
-                            extra={"v_mid": vmid})
-            vh = vn
+            mom = float(mx @ vh[ops.x_dofs])
+            span = t - t_start
+            yield StepState(step=step, t=t, dt=dt, u=u, v=vh, U=L.U(t), F_T=float(acc[4]), P=L.pressure(t),
+                            f_base=fb.copy(), N_base=N.copy(), v_base=vh[ops.base_x].copy(), state=state.copy(),
+                            dW_rod=float(acc[0]), dW_top=float(acc[1]), dD_visc=float(acc[2]),
+                            dD_fric=float(acc[3]), dD_num=0.0, momentum_x=mom,
+                            extra={"slipped_any": slipped, "all_slipped": bool(all_once),
+                                   "F_T_max": float(acc[5]), "U_at_max": float(acc[6]), "t_at_max": float(acc[7]),
+                                   "force_residual": float(acc[8]) / span - (mom - mom0) / span,
+                                   "max_slip_rate": float(vmax)})
+            mom0 = mom
+            del u_base0
 
 
 def stable_dt(ops) -> float:

@@ -1,0 +1,195 @@
+"""Physics tests of the 2D block: exact solutions, limits and conservation laws.
+
+Runs are kept small (coarse meshes, a faster rod, short ramps) so the module takes a few
+minutes on two cores; each assertion checks physics that a defect in the solver would break.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import scipy.sparse.linalg as spla
+
+from frictionfem import load_config, simulate
+from frictionfem.block.operators import build_operators, stresses
+from frictionfem.config import validate
+
+MODEL = "models/otsuki2013_2d.toml"
+QUIET = ["output.vtk=false", "output.plots=false"]
+FAST = ["loading.V=1e-4", "loading.ramp_time=5", "loading.preload_time=5"]
+
+
+def cfg_of(*sets):
+    return load_config(MODEL, QUIET + list(sets))
+
+
+# ---------------------------------------------------------------------------------------
+# 1. exact uniform stress state
+
+
+@pytest.mark.parametrize("plane", ["strain", "stress"])
+def test_uniform_pressure_frictionless_base_is_exact(plane):
+    """A block on a frictionless base under top pressure P: σ_zz = −P, σ_xx = σ_xz = 0 and a
+    linear lateral expansion u_x = ε_xx (x − x₀), reproduced by Q1 elements to round-off."""
+    P = 0.006
+    cfg = validate({"geometry": {"L": 3.0, "H": 1.0}, "mesh": {"element_size": 0.125},
+                    "material": {"plane": plane, "nu": 0.3, "E": 2.0}})
+    ops = build_operators(cfg)
+    n = ops.ndof
+    f = P * ops.f_top
+    fixed = np.concatenate([ops.base_z, ops.fixed_z_extra, ops.base_x[:1]])  # one x-DOF: no rigid drift
+    free = np.setdiff1d(np.arange(n), fixed)
+    u = np.zeros(n)
+    K = ops.K.tocsr()
+    u[free] = spla.spsolve(K[free][:, free].tocsc(), f[free])
+    st = stresses(ops, u, None, cfg)
+    assert np.max(np.abs(st["szz"] + P)) < 1e-9 * P
+    assert np.max(np.abs(st["sxx"])) < 1e-9 * P
+    assert np.max(np.abs(st["sxz"])) < 1e-9 * P
+    E, nu = 2.0, 0.3
+    exx = nu * (1 + nu) * P / E if plane == "strain" else nu * P / E
+    x = ops.mesh.p[0]
+    x0 = ops.base_xcoord[0]
+    ux = ops.nodal(u)[:, 0]
+    assert np.max(np.abs(ux - exx * (x - x0))) < 1e-9 * exx * 3.0
+
+
+# ---------------------------------------------------------------------------------------
+# runs shared by several tests
+
+
+@pytest.fixture(scope="module")
+def ref_run():
+    """The reference model, coarsened to H/20, to the end of the first bulk slip."""
+    cfg = cfg_of("mesh.element_size=0.05", "loading.n_slip_events=1")
+    return simulate(cfg)
+
+
+@pytest.fixture(scope="module")
+def small_runs():
+    """L = 4 on an H/10 mesh with a faster rod: implicit and explicit to the first bulk slip."""
+    out = {}
+    for integ in ("implicit", "explicit"):
+        cfg = cfg_of("mesh.element_size=0.1", "loading.n_slip_events=1", f"solver.integrator={integ}", *FAST)
+        out[integ] = simulate(cfg)
+    return out
+
+
+# ---------------------------------------------------------------------------------------
+# 2. rigid limit, 3. constant friction
+
+
+def test_rigid_limit_mu_M_is_mu_S():
+    """Short block, low pressure: the whole base reaches μ_S before any precursor can run
+    away, so μ_M_first → μ_S (within 2 %)."""
+    cfg = cfg_of("geometry.L=0.5", "loading.P_ext=1e-3", "mesh.element_size=0.05", "loading.n_slip_events=1",
+                 "loading.ramp_time=40")
+    res = simulate(cfg)
+    s = res.summary
+    assert s["n_slip_events"] == 1
+    assert abs(s["mu_M_first"] - 0.38) <= 0.02 * 0.38
+
+
+def test_constant_friction_no_overshoot():
+    """μ_S = μ_K = μ (no weakening): at bulk sliding F_T/F_N = μ within 1 %, never above."""
+    mu = 0.3
+    cfg = cfg_of("friction.law=amontons", f"friction.mu_S={mu}", f"friction.mu_K={mu}", "geometry.L=1",
+                 "mesh.element_size=0.1", "loading.n_slip_events=1", *FAST)
+    res = simulate(cfg)
+    h = res.history
+    s = res.summary
+    assert s["n_slip_events"] == 1
+    ev = s["events"][0]
+    during = (h["t"] >= ev["start_t"]) & (h["t"] <= ev["end_t"])
+    assert during.sum() > 0
+    assert np.all(np.abs(h["ratio"][during] - mu) <= 0.01 * mu)
+    assert np.max(h["ratio"]) <= mu * 1.01
+
+
+# ---------------------------------------------------------------------------------------
+# 4. force balance, 5. energy budget, 8. nucleation and arrested precursors
+
+
+def test_global_force_balance_every_step(ref_run):
+    """F_T + Σ f_base − d/dt(x-momentum) = 0 at every recorded step (to 1e-3 F_N)."""
+    fb = ref_run.history["force_balance"]
+    assert fb.size > 100
+    assert np.max(np.abs(fb)) <= 1e-3 * ref_run.summary["F_N"]
+
+
+def test_energy_budget_closes(ref_run):
+    """Work in = elastic + kinetic + viscous + friction within 1 % of the work in, with the
+    integrator's numerical dissipation counted as a loss it does not hide."""
+    e = ref_run.summary["energy"]
+    assert e["work_in"] > 0
+    assert e["friction"] > 0 and e["viscous"] > 0 and e["elastic"] > 0
+    assert abs(e["residual_rel_physical"]) <= 0.01
+
+
+def test_theta_scheme_energy_identity_is_exact():
+    """The θ-scheme's discrete energy identity (its numerical dissipation included) holds to
+    round-off: a check of every force the integrator books, friction and contact included."""
+    cfg = cfg_of("solver.scheme=theta", "geometry.L=3", "mesh.element_size=0.1", "loading.n_slip_events=1", *FAST)
+    e = simulate(cfg).summary["energy"]
+    assert e["numerical"] > 0
+    assert abs(e["residual_rel"]) <= 1e-8
+    assert abs(e["residual_rel_physical"]) <= 0.01
+
+
+def test_reference_precursors_start_at_trailing_edge_and_arrest(ref_run):
+    """The first slip nucleates at the pushed edge; before the first bulk slip at least one
+    precursor arrests with ℓ < L."""
+    fi = ref_run.interface
+    s = ref_run.summary
+    t_push = 2 * ref_run.config.loading.preload_time
+    push = fi["t"] > t_push
+    stuck = fi["stuck"][push]
+    first = int(np.argmax((~stuck).any(axis=1)))
+    slipping_nodes = np.flatnonzero(~stuck[first])
+    assert slipping_nodes.size > 0 and fi["x"][slipping_nodes].min() == pytest.approx(0.0)
+    assert fi["x"][slipping_nodes].max() < 0.25 * ref_run.config.geometry.L
+    t_bulk = s["events"][0]["start_t"]
+    early = [p for p in s["precursors"] if p["t"] < t_bulk and p["length"] < ref_run.config.geometry.L]
+    assert len(early) >= 1
+
+
+# ---------------------------------------------------------------------------------------
+# 6. explicit against implicit
+
+
+def test_explicit_and_implicit_agree(small_runs):
+    imp, exp = small_runs["implicit"].summary, small_runs["explicit"].summary
+    assert imp["n_slip_events"] == exp["n_slip_events"] == 1
+    assert abs(imp["mu_M_first"] - exp["mu_M_first"]) <= 0.02 * exp["mu_M_first"]
+    assert imp["precursors"] and exp["precursors"]
+    li, le = imp["precursors"][0]["length"], exp["precursors"][0]["length"]
+    assert abs(li - le) <= 0.02 * le + 1e-12
+    assert exp["n_steps"] > 20 * imp["n_steps"]
+
+
+# ---------------------------------------------------------------------------------------
+# 7. convergence
+
+
+@pytest.fixture(scope="module")
+def conv_runs():
+    base = ["geometry.L=2", "loading.n_slip_events=1", *FAST]
+    runs = {}
+    for name, extra in (("h20", ["mesh.element_size=0.05"]), ("h40", ["mesh.element_size=0.025"]),
+                        ("rtol", ["mesh.element_size=0.05", "solver.rtol=2.5e-4"]),
+                        ("dtmax", ["mesh.element_size=0.05", "solver.dt_max=1.0"])):
+        runs[name] = simulate(cfg_of(*base, *extra)).summary
+    return runs
+
+
+def test_mesh_refinement(conv_runs):
+    a, b = conv_runs["h20"]["mu_M_first"], conv_runs["h40"]["mu_M_first"]
+    assert abs(a - b) <= 0.02 * b
+
+
+@pytest.mark.parametrize("which", ["rtol", "dtmax"])
+def test_time_step_convergence(conv_runs, which):
+    a, b = conv_runs["h20"]["mu_M_first"], conv_runs[which]["mu_M_first"]
+    assert abs(a - b) <= 0.01 * b
