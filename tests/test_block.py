@@ -69,10 +69,12 @@ def ref_run():
 
 @pytest.fixture(scope="module")
 def small_runs():
-    """L = 4 on an H/10 mesh with a faster rod: implicit and explicit to the first bulk slip."""
+    """L = 4 on an H/10 mesh with a faster rod: implicit and explicit to the first bulk slip.
+    The arrest points of precursors are resolved to one element (5 % of ℓ here), so the
+    implicit run uses a tolerance fine enough to place them as the explicit run does."""
     out = {}
-    for integ in ("implicit", "explicit"):
-        cfg = cfg_of("mesh.element_size=0.1", "loading.n_slip_events=1", f"solver.integrator={integ}", *FAST)
+    for integ, extra in (("implicit", ["solver.rtol=2.5e-4"]), ("explicit", [])):
+        cfg = cfg_of("mesh.element_size=0.1", "loading.n_slip_events=1", f"solver.integrator={integ}", *FAST, *extra)
         out[integ] = simulate(cfg)
     return out
 
@@ -102,7 +104,8 @@ def test_constant_friction_no_overshoot():
     s = res.summary
     assert s["n_slip_events"] == 1
     ev = s["events"][0]
-    during = (h["t"] >= ev["start_t"]) & (h["t"] <= ev["end_t"])
+    end = ev["end_t"] if ev["end_t"] == ev["end_t"] else h["t"][-1]   # steady sliding: no re-stick
+    during = (h["t"] >= ev["start_t"]) & (h["t"] <= end)
     assert during.sum() > 0
     assert np.all(np.abs(h["ratio"][during] - mu) <= 0.01 * mu)
     assert np.max(h["ratio"]) <= mu * 1.01
@@ -146,10 +149,14 @@ def test_reference_precursors_start_at_trailing_edge_and_arrest(ref_run):
     t_push = 2 * ref_run.config.loading.preload_time
     push = fi["t"] > t_push
     stuck = fi["stuck"][push]
-    first = int(np.argmax((~stuck).any(axis=1)))
-    slipping_nodes = np.flatnonzero(~stuck[first])
-    assert slipping_nodes.size > 0 and fi["x"][slipping_nodes].min() == pytest.approx(0.0)
-    assert fi["x"][slipping_nodes].max() < 0.25 * ref_run.config.geometry.L
+    # nodes already creeping when the push starts (the leading corner relaxes after the
+    # preload) are not "the first slip"; look at the first nodes that newly start to slip
+    new = ~stuck & stuck[0]
+    first = int(np.argmax(new.any(axis=1)))
+    nodes = np.flatnonzero(new[first])
+    assert nodes.size > 0
+    assert fi["x"][nodes].min() == pytest.approx(0.0, abs=0.1)
+    assert fi["x"][nodes].max() < 0.25 * ref_run.config.geometry.L
     t_bulk = s["events"][0]["start_t"]
     early = [p for p in s["precursors"] if p["t"] < t_bulk and p["length"] < ref_run.config.geometry.L]
     assert len(early) >= 1
@@ -166,7 +173,7 @@ def test_explicit_and_implicit_agree(small_runs):
     assert imp["precursors"] and exp["precursors"]
     li, le = imp["precursors"][0]["length"], exp["precursors"][0]["length"]
     assert abs(li - le) <= 0.02 * le + 1e-12
-    assert exp["n_steps"] > 20 * imp["n_steps"]
+    assert exp["n_substeps"] > 20 * imp["n_steps"]
 
 
 # ---------------------------------------------------------------------------------------

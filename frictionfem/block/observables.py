@@ -123,7 +123,7 @@ class Observer:
         self.hist: dict[str, list] = {k: [] for k in (
             "step", "t", "dt", "U", "F_T", "F_N", "N_sum", "ratio", "ell", "ell_inst", "n_stuck",
             "max_slip_rate", "work_in", "elastic", "kinetic", "viscous", "friction", "numerical",
-            "momentum_x", "force_balance")}
+            "momentum_x", "force_balance", "in_event", "cycle")}
         self.iface: dict[str, list] = {k: [] for k in ("t", "slip", "slip_rate", "tau", "p", "stuck")}
         self.cycles: list[Cycle] = []
         self.events: list[dict] = []
@@ -159,6 +159,8 @@ class Observer:
         ex = s.extra
         if "force_residual" in ex:      # a chunk of explicit steps: its own impulse balance
             force_res = ex["force_residual"]
+        elif "momentum_rate" in ex:     # d/dt of the x-momentum as the integrator discretises it
+            force_res = s.F_T + float(np.sum(s.f_base)) - ex["momentum_rate"]
         else:
             force_res = s.F_T + float(np.sum(s.f_base)) - dmom
         self.max_force_residual = max(self.max_force_residual, abs(force_res))
@@ -222,7 +224,8 @@ class Observer:
                            ("max_slip_rate", vmax), ("work_in", W["rod"] + W["top"]), ("elastic", el),
                            ("kinetic", ke), ("viscous", W["viscous"]), ("friction", W["friction"]),
                            ("numerical", W["numerical"]), ("momentum_x", s.momentum_x),
-                           ("force_balance", force_res)):
+                           ("force_balance", force_res), ("in_event", int(self.in_event)),
+                           ("cycle", max(len(self.cycles) - 1, 0))):
                 h[k].append(val)
             fi = self.iface
             fi["t"].append(s.t)

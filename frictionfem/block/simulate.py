@@ -79,8 +79,12 @@ def _snapshot_fields(ops, cfg, s):
     node_of_xdof[ops.x_dofs] = np.arange(nn)
     base_nodes = node_of_xdof[ops.base_x]
     base_state[base_nodes] = (s.state == 0).astype(np.int8)
+    disp = ops.nodal(s.u)
+    rel = disp.copy()
+    rel[:, 0] -= float(np.mean(s.u[ops.base_x]))   # without the rigid slide: warp this to see strain
     return {
-        "displacement": ops.nodal(s.u),
+        "displacement": disp,
+        "displacement_rel": rel,
         "velocity": ops.nodal(s.v),
         "sigma_xx": st["sxx"], "sigma_zz": st["szz"], "sigma_xz": st["sxz"],
         "von_mises": st["von_mises"],
@@ -219,7 +223,9 @@ def write_run(res: Result, run_dir: Path) -> None:
         pr = [p["ratio"] for p in sm["precursors"]]
         pl = [p["length"] / cfg.geometry.L for p in sm["precursors"]]
         ell_c = [e / cfg.geometry.L for e in sm["ell_c"] if e == e]
-        plots.plot_front(pdir / "front_vs_ratio.png", h["ratio"][push], h["ell"][push] / cfg.geometry.L,
+        # one line per loading phase: break it during bulk slips
+        ell_plot = np.where(h["in_event"] > 0, np.nan, h["ell"] / cfg.geometry.L)
+        plots.plot_front(pdir / "front_vs_ratio.png", h["ratio"][push], ell_plot[push],
                          pr, pl, ell_c, title=title, xlabel="$F_T/F_N$", ylabel=r"precursor front $\ell/L$")
         tp = fi["t"] > (2.0 * cfg.loading.preload_time)
         if tp.sum() >= 2:

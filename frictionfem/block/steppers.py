@@ -125,6 +125,7 @@ class ImplicitStepper:
     """Adaptive implicit θ-scheme with exact stick (see the module docstring)."""
 
     max_switch = 2
+    grow_after = 3
     max_dense_bytes = 256 * 2 ** 20
 
     def __init__(self, ops, cfg, loading: Loading):
@@ -287,7 +288,12 @@ class ImplicitStepper:
             dW_top = float(P1 * (ops.f_top @ du))
             dD_visc = float(du @ (ops.C @ v1))
             dD_num = 0.0
-        return dict(t=t1, dt=dt, u=u1, v=v1, U=U1, F_T=F_T, P=P1, f=sol.f, N=sol.N, vb=vb,
+        xd = ops.x_dofs
+        if self.scheme == "theta":
+            mom_rate = float(m[xd] @ (v1[xd] - v[xd])) / dt
+        else:
+            mom_rate = float(m[xd] @ (aM * v1[xd] + a1 * v[xd] + a2 * v_prev[xd]))
+        return dict(t=t1, dt=dt, u=u1, v=v1, U=U1, F_T=F_T, P=P1, f=sol.f, N=sol.N, vb=vb, mom_rate=mom_rate,
                     s=sol.state, it=sol.iterations, dW_rod=dW_rod, dW_top=dW_top,
                     dD_visc=dD_visc, dD_fric=dD_fric, dD_num=dD_num)
 
@@ -310,9 +316,12 @@ class ImplicitStepper:
         vb0 = np.zeros(nb)
         step = 0
         rejected = 0
+        easy = 0
         while t < t_end:
             h = self.dt_max * 2.0 ** (-k)
-            omega = None if h_prev is None else h / h_prev
+            # BDF2 at a constant step; one BDF1 step after every change of step size (so that
+            # each step size of the ladder needs at most two factorisations)
+            omega = 1.0 if (h_prev is not None and h == h_prev) else None
             try:
                 r = self.step(k, t, u, v, u_prev, v_prev, omega, vb0, s)
             except InterfaceNotConverged:
@@ -351,10 +360,13 @@ class ImplicitStepper:
                             dW_rod=r["dW_rod"], dW_top=r["dW_top"], dD_visc=r["dD_visc"],
                             dD_fric=r["dD_fric"], dD_num=r["dD_num"],
                             momentum_x=float(ops.m[ops.x_dofs] @ v[ops.x_dofs]),
-                            iterations=r["it"], rejected=rejected)
+                            iterations=r["it"], rejected=rejected, extra={"momentum_rate": r["mom_rate"]})
             rejected = 0
-            if q < 0.5 and nswitch <= self.max_switch // 2 and k > 0:
+            # grow after a few easy steps in a row
+            easy = easy + 1 if (q < 0.5 and nswitch <= self.max_switch // 2) else 0
+            if easy >= self.grow_after and k > 0:
                 k -= 1
+                easy = 0
 
 
 class ExplicitStepper:
