@@ -213,6 +213,7 @@ class Observer:
                 self.new_events.append("bulk_end")
                 self.cycles.append(Cycle(start_step=s.step, start_t=s.t, start_U=s.U))
                 self.slipped[:] = slipping
+                ell = _front(self.slipped, self.x, self.L)
         if self.n_steps % self.every == 0 or self.new_events:
             u, v = s.u, s.v
             el = 0.5 * float(u @ (ops.K @ u))
