@@ -1,21 +1,22 @@
-"""The base stick/slip problem of one time step, condensed onto the friction nodes.
+"""The base stick/slip/contact problem of one time step, condensed onto the base nodes.
 
-After the bulk has been solved with zero friction ("trial"), the slip velocities and the
-normal forces of the ``n`` friction nodes depend linearly on their friction forces ``f``::
+After the bulk has been factorised for the step, the nodal forces that the substrate
+exerts on the n base nodes (tangential friction f, normal reaction N) and the base
+velocities are related by a dense symmetric positive definite "dynamic stiffness"::
 
-    v = v_tr + G f          (G: n×n velocity compliance of the step, from the factorised bulk)
-    N = N_tr + Q f          (Q: how tangential base forces change the normal reactions)
+    [f; N] = S ([v; v_z] − [v_tr; v_z,tr])
 
-Each node must then satisfy the local Amontons law exactly::
+with (v_tr, v_z,tr) the base velocities the step would produce with no base forces.  Each
+node must then satisfy the local Amontons law exactly (stick is a constraint, not a spring)
+and, for unilateral contact, Signorini's conditions::
 
-    stick:  v_i = 0                              and |f_i| <= μ_S N_i
-    slip:   f_i = -μ(|v_i|) N_i sign(v_i)        (v_i ≠ 0)
+    contact, stick:  v = 0,  v_z closes the gap,  |f| <= μ_S N,  N >= 0
+    contact, slip:   v_z closes the gap,  f = −μ(|v|) N sign(v)
+    lifted:          f = 0,  N = 0,  the gap stays open
 
-This module solves that nonsmooth system by an active-set Newton method: for a guessed
-stick/slip set the equations are smooth and Newton converges in a few iterations; then
-stuck nodes whose force exceeds μ_S N start slipping (opposite to their force) and slipping
-nodes whose velocity reversed stick; repeat until the set is stable and the residual is
-below ``tol`` (relative to μ_S·max N).  It knows nothing of how the step is integrated.
+:func:`solve_contact_interface` solves this nonsmooth system by an active-set Newton method
+in the velocities of the slipping and lifted nodes.  It knows nothing of how the step is
+integrated.
 """
 
 from __future__ import annotations
@@ -33,77 +34,6 @@ class InterfaceNotConverged(RuntimeError):
 
 class TensileContact(RuntimeError):
     """The base normal force turned tensile somewhere (u_z = 0 would need adhesion)."""
-
-
-@dataclass
-class InterfaceSolution:
-    f: np.ndarray       # friction force on the block per node
-    v: np.ndarray       # slip velocity per node
-    N: np.ndarray       # normal force per node (compression > 0)
-    state: np.ndarray   # -1/+1 slipping in -x/+x, 0 stuck
-    iterations: int
-
-
-def solve_interface(v_tr, N_tr, G, Q, f0, state0, law, mu_S, mu_K, v_c,
-                    tol=1e-10, max_iter=100) -> InterfaceSolution:
-    """Solve the condensed stick/slip problem (see the module docstring).
-
-    Parameters
-    ----------
-    v_tr, N_tr : (n,) trial slip velocities and normal forces (zero friction)
-    G, Q : (n, n) compliance of v and of N to the friction forces (Q may be None)
-    f0, state0 : warm start (previous step's forces and states)
-    law, mu_S, mu_K, v_c : the friction law, see :mod:`frictionfem.friction`
-    tol : relative tolerance on the residual (forces in units of μ_S·max N)
-    """
-    n = v_tr.size
-    f = np.array(f0, dtype=float, copy=True)
-    s = np.array(state0, dtype=np.int8, copy=True)
-    Qm = np.zeros((n, n)) if Q is None else Q
-    gdiag = np.diag(G).copy()
-    eye = np.eye(n)
-    it = 0
-    for outer in range(max_iter):
-        # Newton for the current active set
-        for inner in range(30):
-            it += 1
-            v = v_tr + G @ f
-            N = N_tr + Qm @ f
-            fscale = mu_S * max(np.max(np.abs(N)), 1e-300)
-            stuck = s == 0
-            slip = ~stuck
-            w = np.maximum(s * v, 0.0)
-            r = np.empty(n)
-            r[stuck] = v[stuck] / gdiag[stuck]
-            mus = mu(w[slip], law, mu_S, mu_K, v_c) if law != "amontons" else np.full(slip.sum(), mu_K)
-            r[slip] = f[slip] + s[slip] * mus * N[slip]
-            if np.max(np.abs(r), initial=0.0) <= tol * fscale:
-                break
-            J = np.empty((n, n))
-            J[stuck] = G[stuck] / gdiag[stuck, None]
-            if slip.any():
-                dm = dmu(w[slip], law, mu_S, mu_K, v_c) if law != "amontons" else np.zeros(slip.sum())
-                J[slip] = eye[slip] + (dm * N[slip])[:, None] * G[slip] + (s[slip] * mus)[:, None] * Qm[slip]
-            f = f + np.linalg.solve(J, -r)
-            # a slipping node driven through zero velocity belongs to the stuck set: let the
-            # outer loop switch it instead of creeping towards the kink of |v|
-            if np.any(s * (v_tr + G @ f) < 0.0):
-                break
-        else:
-            raise InterfaceNotConverged("Newton did not converge for a fixed stick/slip set")
-        v = v_tr + G @ f
-        N = N_tr + Qm @ f
-        fscale = mu_S * max(np.max(np.abs(N)), 1e-300)
-        # stuck nodes beyond the static threshold start to slip against their force;
-        # slipping nodes whose velocity reversed (or vanished) stick
-        over = (s == 0) & (np.abs(f) > mu_S * np.maximum(N, 0.0) + tol * fscale)
-        rev = (s != 0) & (s * v <= 0.0)
-        changed = bool(over.any() or rev.any())
-        s[over] = -np.sign(f[over]).astype(np.int8)
-        s[rev] = 0
-        if not changed:
-            return InterfaceSolution(f=f, v=np.where(s == 0, 0.0, v), N=N, state=s, iterations=it)
-    raise InterfaceNotConverged(f"stick/slip active set did not settle in {max_iter} iterations")
 
 
 @dataclass

@@ -235,6 +235,7 @@ def write_run(res: Result, run_dir: Path) -> None:
         e = res.history
         plots.plot_series(pdir / "energy.png", e["t"], {
             "work in": e["work_in"], "elastic": e["elastic"], "kinetic": e["kinetic"],
-            "viscous": e["viscous"], "friction": e["friction"], "numerical": e["numerical"]},
+            "viscous": e["viscous"], "friction": e["friction"], "numerical": e["numerical"],
+            "residual": e["work_in"] - e["elastic"] - e["kinetic"] - e["viscous"] - e["friction"] - e["numerical"]},
             xlabel=r"$t$ ($H\sqrt{\rho/E}$)", ylabel="energy per unit depth ($EH^2$)", title=title)
     rundir.write_json_atomic(run_dir / "summary.json", res.summary)

@@ -409,7 +409,6 @@ class ExplicitStepper:
             slipped = np.zeros(nb, dtype=np.bool_)
             acc = np.zeros(9)
             t_start = t
-            u_base0 = u[ops.base_x].copy()
             t0 = time.perf_counter()
             t, all_once, vmax, tensile = explicit_chunk(
                 self.chunk, t, dt, u, vh, ops.m, K.indptr, K.indices, K.data, C.indptr, C.indices, C.data,
@@ -434,7 +433,6 @@ class ExplicitStepper:
                                    "force_residual": float(acc[8]) / span - (mom - mom0) / span,
                                    "max_slip_rate": float(vmax)})
             mom0 = mom
-            del u_base0
 
 
 def stable_dt(ops) -> float:

@@ -1,0 +1,82 @@
+"""The local friction laws and the condensed stick/slip/contact solve, against closed forms."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from frictionfem.block.interface import solve_contact_interface
+from frictionfem.friction import dmu, local_slip_speed, mu
+
+P = dict(mu_S=0.38, mu_K=0.1, v_c=4.8e-4)
+
+
+@pytest.mark.parametrize("law", ["hyperbolic", "exponential"])
+def test_law_limits_and_derivative(law):
+    assert mu(0.0, law, **P) == pytest.approx(0.38)
+    assert mu(1e3, law, **P) == pytest.approx(0.1, abs=1e-6)
+    v = np.geomspace(1e-7, 1e-1, 50)
+    h = 1e-6 * v
+    fd = (mu(v + h, law, **P) - mu(v - h, law, **P)) / (2 * h)
+    assert np.allclose(dmu(v, law, **P), fd, rtol=1e-5, atol=1e-8)
+    slow = v < 20 * P["v_c"]                                # beyond, μ = μ_K to round-off
+    assert np.all(np.diff(mu(v[slow], law, **P)) < 0)      # velocity weakening
+
+
+def test_amontons_jump():
+    assert mu(0.0, "amontons", **P) == 0.38
+    assert np.all(mu([1e-12, 1.0], "amontons", **P) == 0.1)
+
+
+@pytest.mark.parametrize("law", ["hyperbolic", "exponential", "amontons"])
+def test_local_slip_speed_solves_the_node_equation(law):
+    rng = np.random.default_rng(0)
+    a = rng.uniform(-1e-2, 1e-2, 200)
+    c = rng.uniform(0.1, 2.0, 200)
+    N = rng.uniform(1e-4, 1e-2, 200)
+    w = local_slip_speed(a, c, N, law, **P)
+    stick = np.abs(a) <= c * P["mu_S"] * N
+    assert np.all(w[stick] == 0.0)
+    sl = ~stick
+    assert np.all(w[sl] > 0.0)
+    # w = |a| - c mu(w) N  (the friction force of a slipping node is mu(w) N)
+    resid = w[sl] - (np.abs(a[sl]) - c[sl] * mu(w[sl], law, **P) * N[sl])
+    assert np.max(np.abs(resid)) < 1e-12
+
+
+def _two_node_S():
+    G = np.array([[2.0, 0.3, 0.1, 0.0], [0.3, 2.0, 0.0, 0.1], [0.1, 0.0, 1.0, 0.2], [0.0, 0.1, 0.2, 1.0]])
+    return np.linalg.inv(G), G
+
+
+def test_contact_solve_stick_and_slip():
+    S, G = _two_node_S()
+    # base pressed down, no tangential drive: both stick with N > 0
+    sol = solve_contact_interface(np.concatenate([[0.0, 0.0], [-1.0, -1.0]]), np.zeros(2), S, np.zeros(2),
+                                  np.zeros(2, np.int8), "hyperbolic", **P)
+    assert np.all(sol.state == 0) and np.all(sol.N > 0) and np.allclose(sol.v, 0)
+    assert np.allclose(sol.vz, 0)
+    # a strong tangential drive (|v_tr| >> v_c): both slip, with f = -mu(|v|) N sign(v).  The
+    # step is well posed while the weakening |mu'| N stays below the stiffness S_xx, as in
+    # the solver, where too long a step is halved
+    V_tr = np.array([1e-2, 1e-2, -1e-4, -1e-4])
+    sol = solve_contact_interface(V_tr, np.zeros(2), S, np.zeros(2), np.zeros(2, np.int8), "hyperbolic", **P)
+    assert np.all(sol.state == 1)
+    assert np.allclose(sol.f, -mu(np.abs(sol.v), "hyperbolic", **P) * sol.N, rtol=1e-9)
+    # consistency with the stiffness relation
+    F = np.concatenate([sol.f, sol.N])
+    assert np.allclose(S @ (np.concatenate([sol.v, sol.vz]) - V_tr), F, atol=1e-12)
+
+
+def test_contact_solve_lift_off():
+    S, G = _two_node_S()
+    # node 1 pulled up: it lifts (N = 0, f = 0) and opens a gap; node 0 stays in contact
+    V_tr = np.array([0.0, 0.0, -1.0, 1.0])
+    sol = solve_contact_interface(V_tr, np.zeros(2), S, np.zeros(2), np.zeros(2, np.int8), "hyperbolic", **P)
+    assert sol.contact.tolist() == [True, False]
+    assert sol.state[1] == 2
+    assert abs(sol.N[1]) < 1e-12 and abs(sol.f[1]) < 1e-12
+    assert sol.vz[1] > 0 and sol.N[0] > 0
+    bil = solve_contact_interface(V_tr, np.zeros(2), S, np.zeros(2), np.zeros(2, np.int8), "hyperbolic",
+                                  unilateral=False, **P)
+    assert bil.N[1] < 0          # bilateral: the tension the caller must report
