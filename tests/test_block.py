@@ -200,3 +200,12 @@ def test_mesh_refinement(conv_runs):
 def test_time_step_convergence(conv_runs, which):
     a, b = conv_runs["h20"]["mu_M_first"], conv_runs[which]["mu_M_first"]
     assert abs(a - b) <= 0.01 * b
+
+
+def test_startup_wave_refused_when_asked():
+    """An abrupt start at low pressure sends a stress wave ρ c V comparable with μ_S P_ext:
+    with loading.wave_check = "error" the run is refused before any compute."""
+    from frictionfem.config import ConfigError
+    cfg = cfg_of("loading.ramp_time=0", "loading.P_ext=1e-4", "loading.V=1e-3", "loading.wave_check=error")
+    with pytest.raises(ConfigError, match="loading.ramp_time"):
+        simulate(cfg)
