@@ -1,36 +1,42 @@
-"""Time integrators of the block: implicit adaptive θ-scheme (default) and explicit central
-difference (the reference).  Both yield a :class:`StepState` after every accepted step and
-know nothing of observables or files.
+"""Time integrators of the block: implicit adaptive BDF2 / θ-scheme (default BDF2) and
+explicit central difference (the reference).  Both yield a :class:`StepState` after every
+accepted step and know nothing of observables or files.
 
 Equations:  M v̇ = f_top(t) − K u − C v + R,  u̇ = v,  with R the base friction forces, the
-base normal reactions (u_z = 0) and the rod reaction (u_x = U(t) on the rod nodes).
+base normal reactions (contact) and the rod reaction (u_x = U(t) on the rod nodes).
 
-Implicit θ-scheme (``solver.integrator = "implicit"``)
-------------------------------------------------------
-    u₁ = u₀ + Δt[(1−θ) v₀ + θ v₁]
-    M (v₁ − v₀)/Δt = (1−θ) F₀ + θ F₁ + R̄,   F = f_top − K u − C v
+Implicit (``solver.integrator = "implicit"``)
+---------------------------------------------
+Both schemes eliminate u₁ = c_u v₁ + d and leave  A v₁ = b + R̄  with
+A = a_M M + a_C (C + c_u K), symmetric positive definite and constant for a given Δt: it is
+factorised once per step size of the ladder Δt = dt_max·2⁻ᵏ and reused.
 
-with R̄ the step-average constraint and friction forces.  θ = ½ is the trapezoidal rule
-(Newmark's average acceleration, energy conserving); θ > ½ adds a little numerical damping
-of the highest frequencies (default 0.55), which the energy budget reports as ``numerical``.
-Eliminating u₁ leaves  A v₁ = b + R̄  with  A = M/Δt + θC + θ²Δt K, symmetric positive
-definite and constant for a given Δt: it is factorised once per step size of the ladder
-Δt = dt_max·2⁻ᵏ and reused.  Per step: one trial back-substitution with zero friction, the
-condensed stick/slip solve on the base nodes (:mod:`.interface`, exact stick), one more
-back-substitution.  Stick means v₁ = 0 at that node.
+``solver.scheme = "bdf2"`` (default): second-order, L-stable BDF2 on the first-order system,
+    (3u₁ − 4u₀ + u₋₁)/(2Δt) = v₁,  M (3v₁ − 4v₀ + v₋₁)/(2Δt) = F₁ + R̄,  F = f_top − K u − C v;
+    always at a constant step: after a change of step size the state one new step back is
+    re-interpolated (Taylor with the finite-difference acceleration).  Its numerical
+    dissipation is not booked separately: it is the residual of the energy budget.
+``solver.scheme = "theta"``: u₁ = u₀ + Δt[(1−θ)v₀ + θv₁], M (v₁ − v₀)/Δt = (1−θ)F₀ + θF₁ + R̄.
+    θ = ½ is the trapezoidal rule (Newmark's average acceleration) but rings at stick/slip
+    switches; θ > ½ damps that and adds a numerical viscosity ≈ (θ−½)Δt K, reported in the
+    energy budget as ``numerical`` (exact discrete identity).
+
+Per step: the base velocities with no base forces (Xᵀb with X = A⁻¹E kept per level), the
+condensed stick/slip/contact solve on the base nodes (:mod:`.interface`, exact stick), one
+back-substitution.  Stick means v₁ = 0 at that node; contact means u_z,1 = 0.
 
 Step-size control: a step is rejected and halved when F_T/F_N changed by more than
-rtol·μ_S, when a base velocity changed by more than 0.25·(max|v| + v_c), or when more than
-``max_switch`` nodes changed stick/slip state (unless Δt is already below a quarter of
-the shear-wave transit time of one element, below which fronts are resolved anyway); it is
-doubled after a step that used less than half of every allowance.
+rtol·μ_S, when a base velocity changed by more than 250·rtol·(max|v| + V), or when more than
+``max_switch`` nodes changed stick/slip state (unless Δt is already below a quarter of the
+shear-wave transit time of one element, below which fronts are resolved anyway); it is
+doubled after ``grow_after`` steps in a row that used less than half of every allowance.
 
 Explicit central difference (``solver.integrator = "explicit"``)
 -----------------------------------------------------------------
 Lumped mass, velocities at half steps, the viscous force from the previous half-step
 velocity; Δt = cfl × the stable step of the damped system.  The friction of each base node
-is a local scalar problem (:func:`frictionfem.friction.local_slip_speed`), again with exact
-stick.
+is a local scalar problem (:func:`frictionfem.friction.local_slip_speed`, written out in
+:mod:`.explicit_kernel`), again with exact stick; contact is node-wise too.
 """
 
 from __future__ import annotations
@@ -164,8 +170,8 @@ class ImplicitStepper:
     def coefficients(self, dt: float, omega: float | None):
         """(a_M, a_C, c_u): A = a_M M + a_C (C + c_u K) and u₁ = c_u v₁ + d.
 
-        θ-scheme: (1/Δt, θ, θΔt).  BDF2 with step ratio ω = Δt/Δt_prev (ω = None: the
-        first step, BDF1): α0 = (1+2ω)/((1+ω)Δt), coefficients (α0, 1, 1/α0)."""
+        θ-scheme: (1/Δt, θ, θΔt).  BDF2 with step ratio ω = Δt/Δt_prev (the run loop uses
+        ω = 1 only; ω = None is BDF1): α0 = (1+2ω)/((1+ω)Δt), coefficients (α0, 1, 1/α0)."""
         if self.scheme == "theta":
             return 1.0 / dt, self.theta, self.theta * dt
         if omega is None:
@@ -319,11 +325,19 @@ class ImplicitStepper:
         easy = 0
         while t < t_end:
             h = self.dt_max * 2.0 ** (-k)
-            # BDF2 at a constant step; one BDF1 step after every change of step size (so that
-            # each step size of the ladder needs at most two factorisations)
-            omega = 1.0 if (h_prev is not None and h == h_prev) else None
+            # BDF2 always at a constant step: after a change of step size (and at the start)
+            # the state one *new* step back is interpolated from the last two (Taylor with the
+            # finite-difference acceleration), so each step size of the ladder needs one
+            # factorisation and the scheme stays second order
+            if h_prev is None or h != h_prev:
+                acc = (v - v_prev) / h_prev if h_prev else np.zeros_like(v)
+                u_hist = u - h * v + (0.5 * h * h) * acc
+                v_hist = v - h * acc
+            else:
+                u_hist, v_hist = u_prev, v_prev
+            omega = 1.0
             try:
-                r = self.step(k, t, u, v, u_prev, v_prev, omega, vb0, s)
+                r = self.step(k, t, u, v, u_hist, v_hist, omega, vb0, s)
             except InterfaceNotConverged:
                 if k >= kmax:
                     raise
