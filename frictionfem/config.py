@@ -588,6 +588,7 @@ class Solver(_Section):
     rtol: float = _float(5e-4, "adaptive step tolerance (F_T/F_N may change by rtol·mu_S per step)", gt=0.0, lt=1.0)
     friction_tol: float = _float(1e-10, "stick/slip solve tolerance", gt=0.0, lt=1e-2)
     max_iter: int = _int(100, "maximum stick/slip iterations per step", ge=1, le=10000)
+    blas_threads: int = _int(1, "BLAS threads inside a run (small dense products: 1 is fastest)", ge=1, le=256)
     cfl: float = _float(0.5, "explicit: fraction of the stable time step", gt=0.0, le=1.0)
     max_steps: int = _int(5_000_000, "hard limit on the number of time steps", ge=1)
 

@@ -101,6 +101,7 @@ def test_config_key_docs_are_current():
     """docs/config_keys.md documents every key exactly as `frictionfem keys` prints it."""
     from pathlib import Path
 
-    from frictionfem.config import describe
     text = (Path(__file__).resolve().parents[1] / "docs" / "config_keys.md").read_text()
-    assert describe() in text
+    res = runner.invoke(app, ["keys"])
+    assert res.exit_code == 0
+    assert text == res.output

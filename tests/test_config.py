@@ -59,6 +59,7 @@ EXPECTED_DEFAULTS = {
         "rtol": 5e-4,
         "friction_tol": 1e-10,
         "max_iter": 100,
+        "blas_threads": 1,
         "cfl": 0.5,
         "max_steps": 5_000_000,
     },
@@ -591,6 +592,7 @@ _PLAUSIBLE = {
         "friction_tol": _fl(0, 1e-2, exclude_min=True, exclude_max=True),
         "max_iter": st.integers(1, 10000),
         "cfl": _fl(0, 1, exclude_min=True),
+        "blas_threads": st.integers(1, 4),
         "max_steps": st.integers(1, 10**9),
     },
     "output": {

@@ -136,6 +136,10 @@ def simulate(config, out=None, force: bool = False, progress: bool = False) -> R
     last = None
     t_obs = 0.0
     t_out = 0.0
+    # the dense products of a step (base condensation, A⁻¹ restricted to the base) are
+    # small BLAS calls: threads only add synchronisation (measured 2× slower with two)
+    from threadpoolctl import threadpool_limits
+    limiter = threadpool_limits(limits=cfg.solver.blas_threads, user_api="blas")
     try:
         for s in stepper.run():
             last = s
@@ -171,6 +175,7 @@ def simulate(config, out=None, force: bool = False, progress: bool = False) -> R
                 stop_reason = "max_steps"
                 break
     finally:
+        limiter.restore_original_limits()
         if bar is not None:
             bar.close()
     wall = time.perf_counter() - wall0
