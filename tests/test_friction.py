@@ -80,3 +80,20 @@ def test_contact_solve_lift_off():
     bil = solve_contact_interface(V_tr, np.zeros(2), S, np.zeros(2), np.zeros(2, np.int8), "hyperbolic",
                                   unilateral=False, **P)
     assert bil.N[1] < 0          # bilateral: the tension the caller must report
+
+
+@pytest.mark.parametrize("band_fraction", [0.1, 0.0])
+def test_spd_factorisation_solves(band_fraction):
+    """Banded Cholesky (narrow band) and the sparse-LU fallback both solve A x = b."""
+    import scipy.sparse as sp
+
+    from frictionfem.block.linsolve import BandedCholesky, SparseLU, factorise_spd
+    rng = np.random.default_rng(1)
+    n, bw = 300, 7
+    B = sp.diags([rng.uniform(-1, 1, n - k) for k in range(1, bw + 1)], list(range(1, bw + 1)), shape=(n, n))
+    A = (B + B.T + sp.eye(n) * (2 * bw + 1)).tocsr()
+    b = rng.normal(size=(n, 3))
+    solver = factorise_spd(A, max_band_fraction=band_fraction)
+    assert isinstance(solver, BandedCholesky if band_fraction > 0 else SparseLU)
+    x = solver.solve(b)
+    assert np.allclose(A @ x, b, atol=1e-10)

@@ -48,6 +48,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from .linsolve import factorise_spd
 from .interface import InterfaceNotConverged, TensileContact, solve_contact_interface
 
 
@@ -190,8 +191,7 @@ class ImplicitStepper:
         ops = self.ops
         t0 = time.perf_counter()
         A = (aM * self.M + aC * ops.C + (aC * cu) * ops.K).tocsr()
-        AFF = A[self.F][:, self.F].tocsc()
-        lu = spla.splu(AFF, permc_spec="MMD_AT_PLUS_A")
+        lu = factorise_spd(A[self.F][:, self.F])
         t1 = time.perf_counter()
         bl = np.concatenate([self.b_loc, self.bz_loc])
         E = np.zeros((self.F.size, bl.size))
