@@ -186,7 +186,7 @@ def conv_runs():
     runs = {}
     for name, extra in (("h20", ["mesh.element_size=0.05"]), ("h40", ["mesh.element_size=0.025"]),
                         ("rtol", ["mesh.element_size=0.05", "solver.rtol=2.5e-4"]),
-                        ("dtmax", ["mesh.element_size=0.05", "solver.dt_max=1.0"])):
+                        ("dtmax", ["mesh.element_size=0.05", "solver.dt_max=0.01"])):
         runs[name] = simulate(cfg_of(*base, *extra)).summary
     return runs
 
@@ -198,7 +198,10 @@ def test_mesh_refinement(conv_runs):
 
 @pytest.mark.parametrize("which", ["rtol", "dtmax"])
 def test_time_step_convergence(conv_runs, which):
+    """Halving the tolerance, or capping Δt at 0.01 (well below most steps the controller
+    takes), changes μ_M_first by ≤ 1 %."""
     a, b = conv_runs["h20"]["mu_M_first"], conv_runs[which]["mu_M_first"]
+    assert conv_runs[which]["n_steps"] > 1.5 * conv_runs["h20"]["n_steps"]   # the runs really differ
     assert abs(a - b) <= 0.01 * b
 
 

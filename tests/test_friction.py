@@ -62,7 +62,9 @@ def test_contact_solve_stick_and_slip():
     V_tr = np.array([1e-2, 1e-2, -1e-4, -1e-4])
     sol = solve_contact_interface(V_tr, np.zeros(2), S, np.zeros(2), np.zeros(2, np.int8), "hyperbolic", **P)
     assert np.all(sol.state == 1)
-    assert np.allclose(sol.f, -mu(np.abs(sol.v), "hyperbolic", **P) * sol.N, rtol=1e-9)
+    assert np.all(np.sign(sol.v) == sol.state)                  # slip along the drive
+    assert np.allclose(sol.f, -mu(np.abs(sol.v), "hyperbolic", **P) * sol.N * np.sign(sol.v), rtol=1e-9)
+    assert np.all(sol.f < 0)                                    # friction opposes the slip
     # consistency with the stiffness relation
     F = np.concatenate([sol.f, sol.N])
     assert np.allclose(S @ (np.concatenate([sol.v, sol.vz]) - V_tr), F, atol=1e-12)
@@ -97,3 +99,20 @@ def test_spd_factorisation_solves(band_fraction):
     assert isinstance(solver, BandedCholesky if band_fraction > 0 else SparseLU)
     x = solver.solve(b)
     assert np.allclose(A @ x, b, atol=1e-10)
+
+
+def test_two_line_fit_recovers_a_kink():
+    from frictionfem.block.observables import two_line_fit
+    x = np.linspace(0.1, 0.35, 80)
+    y = np.where(x < 0.27, 0.5 * x, 0.135 + 4.0 * (x - 0.27))
+    xc, yc, (a1, b1), (a2, b2) = two_line_fit(x, y)
+    assert xc == pytest.approx(0.27, abs=2e-3) and yc == pytest.approx(0.135, abs=2e-3)
+    assert a1 == pytest.approx(0.5, rel=1e-2) and a2 == pytest.approx(4.0, rel=1e-2)
+
+
+def test_front_is_the_leading_run_of_the_trailing_edge():
+    from frictionfem.block.observables import _front
+    x = np.linspace(0, 4, 9)
+    assert _front(np.array([0, 1, 1, 0, 0, 0, 0, 0, 0], bool), x, 4.0) == 0.0   # edge stuck: no front
+    assert _front(np.array([1, 1, 1, 0, 1, 0, 0, 0, 0], bool), x, 4.0) == pytest.approx(1.25)
+    assert _front(np.ones(9, bool), x, 4.0) == 4.0

@@ -74,6 +74,7 @@ def solve_contact_interface(V_tr, vz_target, S, v0, state0, law, mu_S, mu_K, v_c
     V = np.concatenate([np.where((s != 0) | ~c, v0, 0.0), vz_target])
     ix = np.arange(n)
     it = 0
+    seen: set = set()
     for outer in range(max_iter):
         slp = c & (s != 0)
         lift = ~c
@@ -116,18 +117,27 @@ def solve_contact_interface(V_tr, vz_target, S, v0, state0, law, mu_S, mu_K, v_c
         Fv = S @ (V - V_tr)
         f, N = Fv[:n], Fv[n:]
         fscale = mu_S * max(np.max(np.abs(N)), 1e-300)
-        changed = False
-        if unilateral:
-            release = c & (N < 0.0)
-            land = (~c) & (V[n:] < vz_target)
-            if release.any() or land.any():
-                changed = True
-                c = (c & ~release) | land
-                s[land | release] = 0
+        release = c & (N < 0.0) if unilateral else np.zeros(n, bool)
+        land = (~c) & (V[n:] < vz_target) if unilateral else np.zeros(n, bool)
         over = c & (s == 0) & (np.abs(f) > mu_S * np.maximum(N, 0.0) + tol * fscale)
         rev = c & (s != 0) & (s * V[:n] <= 0.0)
-        if over.any() or rev.any():
-            changed = True
+        changed = bool(release.any() or land.any() or over.any() or rev.any())
+        if changed:
+            key = (c.tobytes(), s.tobytes())
+            if key in seen:
+                # the set is cycling: change only the node that violates its law the most
+                d = np.abs(np.diag(S))
+                viol = np.zeros(n)
+                viol[release] = -N[release] / fscale
+                viol[land] = (vz_target[land] - V[n:][land]) * d[n:][land] / fscale
+                viol[over] = (np.abs(f[over]) - mu_S * np.maximum(N[over], 0.0)) / fscale
+                viol[rev] = -s[rev] * V[:n][rev] * d[:n][rev] / fscale
+                keep = np.zeros(n, bool)
+                keep[int(np.argmax(viol))] = True
+                release, land, over, rev = release & keep, land & keep, over & keep, rev & keep
+            seen.add(key)
+            c = (c & ~release) | land
+            s[land | release] = 0
             s[over] = -np.sign(f[over]).astype(np.int8)
             V[ix[over]] = 0.0
             s[rev] = 0

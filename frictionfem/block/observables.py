@@ -46,37 +46,49 @@ import numpy as np
 
 def two_line_fit(x: np.ndarray, y: np.ndarray, min_points: int = 3):
     """Fit y(x) by two straight lines meeting anywhere (least squares over every split of the
-    x-sorted points, each side with ≥ ``min_points``).  Returns (x_c, y_c, (a1, b1), (a2, b2))
-    with the intersection (x_c, y_c), or ``None`` when there are too few points or the two
-    slopes are equal."""
+    x-sorted points, each side with ≥ ``min_points``; O(n) with cumulative sums).  Returns
+    (x_c, y_c, (a1, b1), (a2, b2)) with the intersection (x_c, y_c), or ``None`` when there
+    are too few points, the slopes are equal or the lines meet outside the data."""
     x = np.asarray(x, float)
     y = np.asarray(y, float)
-    o = np.argsort(x)
+    o = np.argsort(x, kind="stable")
     x, y = x[o], y[o]
     n = x.size
     if n < 2 * min_points:
         return None
-    best = None
-    for k in range(min_points, n - min_points + 1):
-        sse = 0.0
-        lines = []
-        for xs, ys in ((x[:k], y[:k]), (x[k:], y[k:])):
-            if np.ptp(xs) == 0:
-                break
-            A = np.vstack([xs, np.ones_like(xs)]).T
-            coef, *_ = np.linalg.lstsq(A, ys, rcond=None)
-            sse += float(np.sum((A @ coef - ys) ** 2))
-            lines.append(coef)
-        else:
-            if best is None or sse < best[0]:
-                best = (sse, lines)
-    if best is None:
+
+    def sums(a, b):
+        c = lambda v: np.concatenate([[0.0], np.cumsum(v)])
+        return c(np.ones_like(a)), c(a), c(b), c(a * a), c(a * b), c(b * b)
+
+    def fit(S, lo, hi):
+        m = S[0][hi] - S[0][lo]
+        sx, sy = S[1][hi] - S[1][lo], S[2][hi] - S[2][lo]
+        sxx, sxy, syy = S[3][hi] - S[3][lo], S[4][hi] - S[4][lo], S[5][hi] - S[5][lo]
+        vx = sxx - sx * sx / m
+        cxy = sxy - sx * sy / m
+        vy = syy - sy * sy / m
+        with np.errstate(divide="ignore", invalid="ignore"):
+            a = np.where(vx > 0, cxy / vx, np.nan)
+            sse = np.where(vx > 0, vy - a * cxy, np.inf)
+        b = (sy - a * sx) / m
+        return a, b, sse
+
+    S = sums(x, y)
+    k = np.arange(min_points, n - min_points + 1)
+    a1, b1, e1 = fit(S, np.zeros_like(k), k)
+    a2, b2, e2 = fit(S, k, np.full_like(k, n))
+    tot = e1 + e2
+    if not np.isfinite(tot).any():
         return None
-    (a1, b1), (a2, b2) = best[1]
-    if a1 == a2:
+    i = int(np.nanargmin(np.where(np.isfinite(tot), tot, np.nan)))
+    A1, B1, A2, B2 = float(a1[i]), float(b1[i]), float(a2[i]), float(b2[i])
+    if A1 == A2:
         return None
-    xc = (b2 - b1) / (a1 - a2)
-    return float(xc), float(a1 * xc + b1), (float(a1), float(b1)), (float(a2), float(b2))
+    xc = (B2 - B1) / (A1 - A2)
+    if not (x[0] <= xc <= x[-1]):
+        return None
+    return float(xc), float(A1 * xc + B1), (A1, B1), (A2, B2)
 
 
 def _front(flags: np.ndarray, x: np.ndarray, L: float) -> float:
@@ -118,17 +130,18 @@ class Observer:
         # the quasi-static precursor creeps at about the rod speed; a front is "fast" once the
         # largest slip rate exceeds ten times that (or v_c, whichever is smaller)
         self.fast_rate = min(cfg.friction.v_c, 10.0 * cfg.loading.V)
-        self.min_precursor = 2.0 * cfg.mesh.element_size
+        self.min_precursor = 2.0 * ops.L / ops.nx
         self.every = record_every or cfg.output.history_every
         self.hist: dict[str, list] = {k: [] for k in (
-            "step", "t", "dt", "U", "F_T", "F_N", "N_sum", "ratio", "ell", "ell_inst", "n_stuck",
+            "step", "t", "dt", "U", "F_T", "F_N", "N_sum", "ratio", "ell", "ell_inst", "n_stuck", "n_lifted",
             "max_slip_rate", "work_in", "elastic", "kinetic", "viscous", "friction", "numerical",
             "momentum_x", "force_balance", "in_event", "cycle")}
-        self.iface: dict[str, list] = {k: [] for k in ("t", "slip", "slip_rate", "tau", "p", "stuck")}
+        self.iface: dict[str, list] = {k: [] for k in ("t", "slip", "slip_rate", "tau", "p", "stuck", "lifted")}
         self.cycles: list[Cycle] = []
         self.events: list[dict] = []
         self.precursors: list[dict] = []
         self.in_event = False
+        self.armed = False
         self.slipped = np.zeros(self.nb, bool)
         self.ep_max = 0.0              # largest ℓ_inst of the current precursor episode
         self.ep_active = False
@@ -166,13 +179,20 @@ class Observer:
         self.max_force_residual = max(self.max_force_residual, abs(force_res))
         self._prev_mom, self._prev_t = s.momentum_x, s.t
         ratio = s.F_T / self.F_N
-        slipping = s.state != 0
+        unstuck = s.state != 0                     # slipping or lifted off
+        slipping = (s.state == 1) | (s.state == -1)
         pushing = s.t > self.t_push
         if pushing and not self.cycles:
             self.cycles.append(Cycle(start_step=s.step, start_t=s.t, start_U=s.U))
             self.slipped[:] = False
-        if pushing:
-            self.slipped |= ex.get("slipped_any", slipping)
+            self.armed = not slipping[0]
+        # after a bulk slip the base re-sticks from the leading edge; the new cycle's front
+        # and precursor episodes start counting once the trailing node has stuck again
+        if pushing and not self.armed and not self.in_event and not slipping[0]:
+            self.armed = True
+            self.slipped[:] = False
+        if pushing and self.armed:
+            self.slipped |= ex.get("slipped_any", slipping) & (s.state != 2)
         ell = _front(self.slipped, self.x, self.L) if pushing else 0.0
         ell_inst = _front(slipping, self.x, self.L)
         vmax = ex.get("max_slip_rate", float(np.max(np.abs(s.v_base), initial=0.0)))
@@ -182,13 +202,14 @@ class Observer:
                 cyc.peak_ratio, cyc.peak_t, cyc.peak_U = ex["F_T_max"] / self.F_N, ex["t_at_max"], ex["U_at_max"]
             if ratio > cyc.peak_ratio:
                 cyc.peak_ratio, cyc.peak_t, cyc.peak_U = ratio, s.t, s.U
-            if not self.in_event:
+            bulk_now = bool(unstuck.all() or ex.get("all_slipped", False))
+            if not self.in_event and self.armed:
                 cyc.ratio_hist.append(ratio)
                 cyc.ell_hist.append(ell / self.L)
-                if vmax <= self.fast_rate:
+                if vmax <= self.fast_rate and not bulk_now:
                     cyc.ell_qs = ell
-            # precursor episodes from the trailing edge
-            if not self.in_event:
+            # precursor episodes from the trailing edge (they must grow from a stuck edge)
+            if not self.in_event and self.armed:
                 if ell_inst > 0.0:
                     self.ep_active = True
                     self.ep_max = max(self.ep_max, ell_inst)
@@ -198,22 +219,25 @@ class Observer:
                                                 "cycle": len(self.cycles) - 1})
                         self.new_events.append("precursor")
                     self.ep_active, self.ep_max = False, 0.0
-            # bulk sliding
-            if not self.in_event and (slipping.all() or ex.get("all_slipped", False)):
+            # bulk sliding: the whole base unstuck at once
+            if not self.in_event and bulk_now:
                 self.in_event = True
                 cyc.event_start_t = s.t
+                if math.isnan(cyc.ell_qs):
+                    cyc.ell_qs = ell
                 self.events.append({"start_t": s.t, "start_U": s.U, "end_t": math.nan, "end_U": math.nan,
                                     "ratio_at_start": ratio})
                 self.new_events.append("bulk_start")
                 self.ep_active, self.ep_max = False, 0.0
-            elif self.in_event and np.count_nonzero(slipping) < 0.5 * self.nb:
+            elif self.in_event and np.count_nonzero(unstuck) < 0.5 * self.nb:
                 self.in_event = False
                 cyc.event_end_t = s.t
                 self.events[-1]["end_t"], self.events[-1]["end_U"] = s.t, s.U
                 self.new_events.append("bulk_end")
                 self.cycles.append(Cycle(start_step=s.step, start_t=s.t, start_U=s.U))
-                self.slipped[:] = slipping
-                ell = _front(self.slipped, self.x, self.L)
+                self.slipped[:] = False
+                self.armed = not slipping[0]
+                ell = 0.0
         if self.n_steps % self.every == 0 or self.new_events:
             u, v = s.u, s.v
             el = 0.5 * float(u @ (ops.K @ u))
@@ -221,7 +245,8 @@ class Observer:
             h = self.hist
             for k, val in (("step", s.step), ("t", s.t), ("dt", s.dt), ("U", s.U), ("F_T", s.F_T),
                            ("F_N", s.P * self.L), ("N_sum", float(np.sum(s.N_base))), ("ratio", ratio),
-                           ("ell", ell), ("ell_inst", ell_inst), ("n_stuck", int(np.count_nonzero(~slipping))),
+                           ("ell", ell), ("ell_inst", ell_inst), ("n_stuck", int(np.count_nonzero(~unstuck))),
+                           ("n_lifted", int(np.count_nonzero(s.state == 2))),
                            ("max_slip_rate", vmax), ("work_in", W["rod"] + W["top"]), ("elastic", el),
                            ("kinetic", ke), ("viscous", W["viscous"]), ("friction", W["friction"]),
                            ("numerical", W["numerical"]), ("momentum_x", s.momentum_x),
@@ -234,7 +259,8 @@ class Observer:
             fi["slip_rate"].append(s.v_base.copy())
             fi["tau"].append(-s.f_base / ops.trib)
             fi["p"].append(s.N_base / ops.trib)
-            fi["stuck"].append(~slipping)
+            fi["stuck"].append(~unstuck)
+            fi["lifted"].append(s.state == 2)
 
     # -- results ---------------------------------------------------------------------
     def energy(self, u, v) -> dict:

@@ -186,9 +186,9 @@ def build_operators(cfg) -> BlockOperators:
 
 
 def stresses(ops: BlockOperators, u: np.ndarray, v: np.ndarray | None, cfg) -> dict[str, np.ndarray]:
-    """Nodal (projected by averaging at quadrature points → cell means → node means) stress
-    components σ_xx, σ_zz, σ_xz (elastic + viscous) and the von Mises stress (plane strain
-    σ_yy = ν(σ_xx+σ_zz) for the elastic part)."""
+    """Nodal (quadrature points → cell means → node means) stress components σ_xx, σ_zz,
+    σ_xz, σ_yy (elastic + viscous; plane strain σ_yy = λ tr ε + λ_v tr ε̇, plane stress 0)
+    and the von Mises stress."""
     basis = ops.basis
     lam, mu = ops.lam, ops.mu
     uq = basis.interpolate(u)
@@ -197,6 +197,8 @@ def stresses(ops: BlockOperators, u: np.ndarray, v: np.ndarray | None, cfg) -> d
     sxx = 2 * mu * eps[0, 0] + lam * tr
     szz = 2 * mu * eps[1, 1] + lam * tr
     sxz = 2 * mu * eps[0, 1]
+    # out of plane: plane strain σ_yy = λ tr ε (+ λ_v tr ε̇), plane stress σ_yy = 0
+    syy = lam * tr if cfg.material.plane == "strain" else np.zeros_like(tr)
     if v is not None:
         lam_v, mu_v = viscous_lame(cfg.material.eta1, cfg.material.eta2, cfg.material.viscous_form)
         vq = basis.interpolate(v)
@@ -205,12 +207,10 @@ def stresses(ops: BlockOperators, u: np.ndarray, v: np.ndarray | None, cfg) -> d
         sxx = sxx + 2 * mu_v * er[0, 0] + lam_v * trr
         szz = szz + 2 * mu_v * er[1, 1] + lam_v * trr
         sxz = sxz + 2 * mu_v * er[0, 1]
-    cell = {k: a.mean(axis=1) for k, a in (("sxx", sxx), ("szz", szz), ("sxz", sxz))}
-    if cfg.material.plane == "strain":
-        syy = cfg.material.nu * (cell["sxx"] + cell["szz"])
-    else:
-        syy = np.zeros_like(cell["sxx"])
-    sx, sz, sy, txz = cell["sxx"], cell["szz"], syy, cell["sxz"]
+        if cfg.material.plane == "strain":
+            syy = syy + lam_v * trr
+    cell = {k: a.mean(axis=1) for k, a in (("sxx", sxx), ("szz", szz), ("sxz", sxz), ("syy", syy))}
+    sx, sz, sy, txz = cell["sxx"], cell["szz"], cell["syy"], cell["sxz"]
     vm = np.sqrt(0.5 * ((sx - sz) ** 2 + (sz - sy) ** 2 + (sy - sx) ** 2) + 3 * txz ** 2)
     cell["von_mises"] = vm
     # cell → node averaging

@@ -133,7 +133,9 @@ class ImplicitStepper:
 
     max_switch = 2
     grow_after = 3
-    max_dense_bytes = 256 * 2 ** 20
+    # keep A⁻¹E for the trial velocities only when it is small: reading a dense X costs more
+    # than a banded back-substitution once it passes a few MB (measured at H/40)
+    max_dense_bytes = 4 * 2 ** 20
 
     def __init__(self, ops, cfg, loading: Loading):
         self.ops, self.cfg, self.loading = ops, cfg, loading
@@ -162,7 +164,7 @@ class ImplicitStepper:
         # smallest step worth resolving stick/slip switches at: a quarter of the shear-wave
         # transit time of one element
         cs = math.sqrt(ops.mu / cfg.material.rho)
-        self.dt_front = 0.25 * cfg.mesh.element_size / cs
+        self.dt_front = 0.25 * min(ops.L / ops.nx, ops.H / ops.nz) / cs
         self.timing = {"factorise": 0.0, "condense": 0.0, "solve": 0.0, "interface": 0.0}
         self.n_factorisations = 0
         self.rejections = {"interface": 0, "ratio": 0, "velocity": 0, "switch": 0}
@@ -422,6 +424,7 @@ class ExplicitStepper:
         while t < t_end:
             slipped = np.zeros(nb, dtype=np.bool_)
             acc = np.zeros(9)
+            acc[5] = -np.inf
             t_start = t
             t0 = time.perf_counter()
             t, all_once, vmax, tensile = explicit_chunk(

@@ -143,6 +143,11 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "initial_stress": S("none", "state before the push: none (virgin, unstrained) or kinetic (the "
                             "idealised state after a bulk slip: the base holds tau = mu_K p everywhere)",
                             ("none", "kinetic")),
+        "kick": F(0.0, "seed of the instability: every kick_interval, the slipping base nodes get random velocity "
+                  "kicks of relative size kick*V (0 = none: the fluctuation then grows from round-off only)",
+                  0.0, 10.0),
+        "kick_interval": F(5.0, "time between kicks", 0.0, None, lo_open=True),
+        "seed": I(0, "random seed of the kicks", 0, None),
         "eta_eff": F(None, "sheet viscosity eta' (absent: the quasi-static thickness reduction of eta1, eta2, "
                      "see docs/oned.md)", 0.0, None, optional=True),
     },

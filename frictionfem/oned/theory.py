@@ -88,7 +88,9 @@ def _int_mu_p(ell, p0, p1, V, law, mu_S, mu_K, v_c):
     ell = np.asarray(ell, float)[..., None]
     x = 0.5 * ell * (_GL_X + 1.0)
     w = 0.5 * ell * _GL_W
-    m = mu(V * (1.0 - x / ell), law, mu_S, mu_K, v_c) if V > 0 else mu_S + 0 * x
+    with np.errstate(invalid="ignore", divide="ignore"):
+        v0 = np.where(ell > 0, V * (1.0 - x / np.where(ell > 0, ell, 1.0)), 0.0)
+    m = mu(v0, law, mu_S, mu_K, v_c) if V > 0 else mu_S + 0 * x
     return np.sum(w * m, -1), np.sum(w * m * x, -1)
 
 
@@ -195,10 +197,10 @@ def _ell_c_one(P, L, params, criterion, n, ell_max_factor):
     lo = 1e-3 * L
     if f(lo) > 0:
         return lo
-    return float(optimize.brentq(f, lo, hi, xtol=1e-5 * L, rtol=1e-6))
+    return float(optimize.brentq(f, lo, hi, xtol=1e-4 * L, rtol=1e-4))
 
 
-def ell_c(P, L, params: dict, criterion: str = "dynamic", n: int = 100, ell_max_factor: float = 1.0):
+def ell_c(P, L, params: dict, criterion: str = "dynamic", n: int = 60, ell_max_factor: float = 1.0):
     """Critical length ℓ_c of the adiabatic precursor, vectorised over P and L.
 
     The smallest ℓ at which a fluctuation about the quasi-static zone [0, ℓ] grows. Searched
@@ -210,7 +212,7 @@ def ell_c(P, L, params: dict, criterion: str = "dynamic", n: int = 100, ell_max_
     return f(np.asarray(P, float), np.asarray(L, float))
 
 
-def mu_M(P, L, params: dict, criterion: str = "dynamic", n: int = 100):
+def mu_M(P, L, params: dict, criterion: str = "dynamic", n: int = 60):
     """μ_M = F_T(min(ℓ_c, L))/F_N: the peak force ratio when the precursor turns unstable (or
     the whole base has slipped quasi-statically).  For ``initial_stress = "kinetic"`` and a
     uniform p in the adiabatic limit this is μ_K + (μ_S − μ_K)·ℓ_c/L."""

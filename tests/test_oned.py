@@ -1,0 +1,144 @@
+"""1D effective sheet model: numerics against its own theory (docs/oned.md), config, CLI.
+
+Every comparison is between two independent computations: the time-stepped sheet
+(frictionfem.oned.model) and the analytic/eigenvalue theory (frictionfem.oned.theory).
+"""
+
+from __future__ import annotations
+
+import json
+import tomllib
+
+import numpy as np
+import pytest
+
+from frictionfem.config import ConfigError
+from frictionfem.oned import theory as T
+from frictionfem.oned.config import load_config, validate
+from frictionfem.oned.model import ell_c_from_growth, fluctuation_growth, simulate
+
+MODEL = "models/oned_otsuki2013.toml"
+
+
+def _cfg(**kw):
+    raw: dict = {}
+    for dotted, v in kw.items():
+        s, k = dotted.split("__")
+        raw.setdefault(s, {})[k] = v
+    return validate(raw)
+
+
+# --------------------------------------------------------------------------- theory alone
+def test_theory_closed_forms_match_eigenproblem():
+    """The eigenvalue criterion reproduces the closed forms (π for uniform p, the Airy zero
+    for the linear profile) in the adiabatic limit V → 0."""
+    pr = T.params_from_config(validate({"loading": {"V": 1e-12}}))
+    P = np.array([0.002, 0.02])
+    for prof in ("uniform", "linear"):
+        q = dict(pr, profile=prof, V=0.0)
+        num = T.ell_c(P, 50.0, q, criterion="energy", n=200)
+        assert np.allclose(num, T.ell_c_closed_form(P, 50.0, q), rtol=5e-3)
+    # exponents: uniform -1/2, linear -1/3 in P
+    q = dict(pr, V=0.0)
+    lu = T.ell_c_closed_form(P, 50.0, dict(q, profile="uniform"))
+    ll = T.ell_c_closed_form(P, 50.0, dict(q, profile="linear"))
+    assert np.log(lu[1] / lu[0]) / np.log(10) == pytest.approx(-0.5, abs=1e-9)
+    assert np.log(ll[1] / ll[0]) / np.log(10) == pytest.approx(-1 / 3, abs=1e-9)
+
+
+# --------------------------------------------------------------------------- adiabatic limit
+@pytest.mark.parametrize("profile", ["uniform", "linear"])
+def test_adiabatic_front_matches_theory(profile):
+    """Slow push (V/v_c = 0.01), virgin sheet, L < ℓ_c: ℓ(F_T/F_N) of the numerics against
+    the analytic adiabatic ℓ(F_T) (μ = μ_S in the slipped zone, stuck zone unstrained)."""
+    cfg = _cfg(geometry__L=2.0, loading__V=5e-6, loading__n_slip_events=1, loading__ramp_time=5.0,
+               oned__n_nodes=101, oned__pressure_profile=profile, solver__dt_max=0.2, output__interface_every=1000)
+    res = simulate(cfg)
+    h = res.history
+    pr = dict(T.params_from_config(cfg), V=0.0)
+    pre = (h["cycle"] == 0) & (h["in_event"] == 0) & (h["ell"] > 0.5 * 2.0) & (h["ell"] < 0.95 * 2.0)
+    assert pre.sum() > 50
+    ell_th = T.adiabatic_ell(h["F_T"][pre], 0.006, 2.0, pr)
+    rel = np.abs(h["ell"][pre] - ell_th) / ell_th
+    assert rel.max() < 0.02, rel.max()
+
+
+# --------------------------------------------------------------------------- critical length
+@pytest.mark.parametrize("P,L", [(0.002, 8.0), (0.006, 4.0), (0.02, 4.0)])
+def test_ell_c_numerics_vs_theory(P, L):
+    """ℓ_c measured in the full numerics — where the energy of a kicked fluctuation first
+    grows instead of decaying — against the linear-stability theory, over a decade of P."""
+    cfg = _cfg(geometry__L=L, loading__P_ext=P, loading__n_slip_events=1, oned__initial_stress="kinetic",
+               oned__n_nodes=101 if L > 4 else 201, oned__kick=0.05, oned__kick_interval=15.0,
+               output__interface_every=1, output__plots=False)
+    res = simulate(cfg)
+    ell, sig = fluctuation_growth(res)
+    num = ell_c_from_growth(ell, sig)
+    th = float(T.ell_c(P, L, T.params_from_config(cfg)))
+    assert np.isfinite(num) and np.isfinite(th)
+    assert abs(num - th) / th < 0.10, (num, th)
+
+
+# --------------------------------------------------------------------------- μ_M relation
+@pytest.mark.parametrize("P,L", [(0.006, 8.0), (0.02, 8.0)])
+def test_mu_M_follows_the_precursor_length(P, L):
+    """After a bulk slip (state τ = μ_K p), μ_M = F_T(ℓ_c)/F_N, i.e. μ_K + (μ_S − μ_K)·ℓ_c/L
+    for uniform p in the adiabatic limit, with ℓ_c the last quasi-static length before the
+    fast front (both from the numerics; the adiabatic F_T(ℓ) from the theory)."""
+    cfg = _cfg(geometry__L=L, loading__P_ext=P, loading__n_slip_events=1, oned__initial_stress="kinetic",
+               oned__n_nodes=101, output__interface_every=1000)
+    s = simulate(cfg).summary
+    lc = s["ell_c"][0]
+    pr = T.params_from_config(cfg)
+    pred = float(T.adiabatic_FT(lc, P, L, pr)) / (P * L)
+    assert abs(s["mu_M_first"] - pred) / pred < 0.02, (s["mu_M_first"], pred, lc)
+    # and the textbook form with mu_S in the slipped zone, within the creep correction
+    lin = cfg.friction.mu_K + (cfg.friction.mu_S - cfg.friction.mu_K) * lc / L
+    assert abs(s["mu_M_first"] - lin) / lin < 0.05
+
+
+# --------------------------------------------------------------------------- config and CLI
+@pytest.mark.parametrize("raw,key", [
+    ({"loading": {"P_ext": -1.0}}, "loading.P_ext"),
+    ({"oned": {"n_nodes": 3}}, "oned.n_nodes"),
+    ({"oned": {"pressure_profile": "cubic"}}, "oned.pressure_profile"),
+    ({"oned": {"bogus": 1}}, "oned.bogus"),
+    ({"friction": {"mu_K": 0.5}}, "friction.mu_K"),
+    ({"mesh": {"element_size": 0.1}}, "[mesh]"),
+])
+def test_bad_config_refused_naming_key(raw, key):
+    with pytest.raises(ConfigError) as e:
+        validate(raw)
+    assert key in str(e.value)
+    assert "allowed" in str(e.value) or "known" in str(e.value)
+
+
+def test_override_refused_before_compute(tmp_path):
+    with pytest.raises(ConfigError, match="loading.V"):
+        load_config(MODEL, ["loading.V=1.0"])
+    cfg = load_config(MODEL, ["loading.P_ext=0.004"])
+    assert cfg.loading.P_ext == 0.004 and validate(cfg.to_dict()) == cfg
+
+
+def test_cli_smoke(tmp_path):
+    from frictionfem.oned.cli import oned_command
+    out = tmp_path / "run"
+    oned_command(MODEL, ["geometry.L=1", "loading.n_slip_events=1", "oned.n_nodes=41", "loading.V=1e-4",
+                         "loading.ramp_time=5"], out, False, True)
+    for name in ("config.toml", "summary.json", "history.csv", "interface.npz", "plots/ratio_vs_U.png"):
+        assert (out / name).is_file(), name
+    s = json.loads((out / "summary.json").read_text())
+    for k in ("mu_M", "mu_M_first", "mu_M_steady", "ell_c", "precursors", "n_slip_events", "F_N", "n_steps",
+              "wall_time_s", "integrator", "ell_c_theory", "mu_M_theory"):
+        assert k in s, k
+    assert s["n_slip_events"] == 1 and s["F_N"] == pytest.approx(0.006)
+    assert 0.1 <= s["mu_M_first"] <= 0.38 + 1e-6
+    cfg = tomllib.loads((out / "config.toml").read_text())
+    assert cfg["geometry"]["L"] == 1.0 and cfg["oned"]["n_nodes"] == 41
+    z = np.load(out / "interface.npz")
+    for k in ("x", "t", "slip", "slip_rate", "tau", "p", "stuck"):
+        assert k in z.files
+    assert z["slip"].shape == (z["t"].size, 41)
+    import typer
+    with pytest.raises(typer.Exit):   # existing folder refused without --force
+        oned_command(MODEL, ["loading.n_slip_events=1"], out, False, True)
