@@ -25,7 +25,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..friction import dmu, mu
+from numba import njit
+
+from .explicit_kernel import LAW_IDS
 
 
 class InterfaceNotConverged(RuntimeError):
@@ -68,81 +70,210 @@ def solve_contact_interface(V_tr, vz_target, S, v0, state0, law, mu_S, mu_K, v_c
     (unilateral), lifted nodes whose gap would close land.  ``v0`` is the warm start
     (previous slip velocities), ``state0`` the previous states (2 = lifted).
     """
+    law_id = LAW_IDS[law]
+    st = np.asarray(state0, dtype=np.int8)
+    out = _solve(np.ascontiguousarray(V_tr, dtype=np.float64), np.ascontiguousarray(vz_target, dtype=np.float64),
+                 np.ascontiguousarray(S, dtype=np.float64), np.ascontiguousarray(v0, dtype=np.float64), st,
+                 law_id, float(mu_S), float(mu_K), float(v_c), bool(unilateral), float(tol), int(max_iter))
+    code, V, F, state, it = out
+    if code == 1:
+        raise InterfaceNotConverged("Newton did not converge for a fixed contact/stick/slip set")
+    if code == 2:
+        raise InterfaceNotConverged(f"contact/stick/slip set did not settle in {max_iter} iterations")
     n = vz_target.size
-    s = np.where(state0 == 2, 0, state0).astype(np.int8)
-    c = np.asarray(state0) != 2
-    V = np.concatenate([np.where((s != 0) | ~c, v0, 0.0), vz_target])
-    ix = np.arange(n)
+    return ContactSolution(f=F[:n].copy(), N=F[n:].copy(), v=V[:n].copy(), vz=V[n:].copy(), state=state,
+                           contact=state != 2, iterations=int(it))
+
+
+@njit(cache=True)
+def _mu(w, law, mu_S, mu_K, v_c):
+    if law == 0:
+        return mu_K + (mu_S - mu_K) / (1.0 + w / v_c)
+    if law == 1:
+        return mu_K + (mu_S - mu_K) * np.exp(-w / v_c)
+    return mu_K
+
+
+@njit(cache=True)
+def _dmu(w, law, mu_S, mu_K, v_c):
+    if law == 0:
+        q = 1.0 + w / v_c
+        return -(mu_S - mu_K) / v_c / (q * q)
+    if law == 1:
+        return -(mu_S - mu_K) / v_c * np.exp(-w / v_c)
+    return 0.0
+
+
+@njit(cache=True)
+def _solve(V_tr, vz_target, S, v0, state0, law, mu_S, mu_K, v_c, unilateral, tol, max_iter):
+    """Compiled active-set Newton (see :func:`solve_contact_interface`).  Returns
+    (code, V, F, state, iterations) with code 0 = converged, 1 = Newton failed, 2 = the set
+    did not settle."""
+    n = vz_target.size
+    s = np.zeros(n, np.int8)
+    c = np.ones(n, np.bool_)
+    for i in range(n):
+        if state0[i] == 2:
+            c[i] = False
+        else:
+            s[i] = state0[i]
+    V = np.empty(2 * n)
+    for i in range(n):
+        V[i] = v0[i] if (s[i] != 0 or not c[i]) else 0.0
+        V[n + i] = vz_target[i]
+    F = np.zeros(2 * n)
+    seen = np.zeros(max_iter + 1, np.int64)
+    nseen = 0
     it = 0
-    seen: set = set()
+    U = np.empty(2 * n, np.int64)
+    rows = np.empty(2 * n, np.int64)
+    isslip = np.zeros(2 * n, np.bool_)
     for outer in range(max_iter):
-        slp = c & (s != 0)
-        lift = ~c
-        kx = np.flatnonzero(slp | lift)
-        kz = np.flatnonzero(lift)
-        U = np.concatenate([kx, n + kz])
-        V[ix[c & (s == 0)]] = 0.0
-        V[n + ix[c]] = vz_target[c]
-        if U.size:
-            rows_slip = np.flatnonzero(slp)
-            rows = np.concatenate([rows_slip, np.flatnonzero(lift), n + kz])
-            SU = S[:, U]
-            # column of each slipping node's own x-velocity among the unknowns
-            col_of = -np.ones(2 * n, dtype=int)
-            col_of[U] = np.arange(U.size)
-            cs = col_of[rows_slip]
-            ss = s[rows_slip].astype(float)
+        # unknown velocities: x of slipping and lifted nodes, z of lifted nodes
+        nu = 0
+        for i in range(n):
+            if (c[i] and s[i] != 0) or not c[i]:
+                U[nu] = i
+                nu += 1
+        for i in range(n):
+            if not c[i]:
+                U[nu] = n + i
+                nu += 1
+        for i in range(n):
+            if c[i] and s[i] == 0:
+                V[i] = 0.0
+            if c[i]:
+                V[n + i] = vz_target[i]
+        # equations: slip rows (x of slipping nodes), then x and z rows of lifted nodes
+        nr = 0
+        for i in range(n):
+            if c[i] and s[i] != 0:
+                rows[nr] = i
+                isslip[nr] = True
+                nr += 1
+        for i in range(n):
+            if not c[i]:
+                rows[nr] = i
+                isslip[nr] = False
+                nr += 1
+        for i in range(n):
+            if not c[i]:
+                rows[nr] = n + i
+                isslip[nr] = False
+                nr += 1
+        if nu > 0:
+            col_of = -np.ones(2 * n, np.int64)
+            for a in range(nu):
+                col_of[U[a]] = a
+            converged = False
             for inner in range(40):
                 it += 1
-                Fv = S @ (V - V_tr)
-                Fz = Fv[n + rows_slip]
-                w = np.maximum(ss * V[rows_slip], 0.0)
-                if law == "amontons":
-                    mus, dm = np.full(w.size, mu_K), np.zeros(w.size)
-                else:
-                    mus, dm = mu(w, law, mu_S, mu_K, v_c), dmu(w, law, mu_S, mu_K, v_c)
-                r = np.concatenate([Fv[rows_slip] + ss * mus * Fz, Fv[rows[rows_slip.size:]]])
-                fscale = mu_S * max(np.max(np.abs(Fv[n:])), 1e-300)
-                if np.max(np.abs(r)) <= tol * fscale:
+                F = S @ (V - V_tr)
+                fscale = 0.0
+                for i in range(n):
+                    fscale = max(fscale, abs(F[n + i]))
+                fscale = mu_S * max(fscale, 1e-300)
+                r = np.empty(nr)
+                J = np.empty((nr, nu))
+                rmax = 0.0
+                for a in range(nr):
+                    i = rows[a]
+                    if isslip[a]:
+                        si = float(s[i])
+                        w = max(si * V[i], 0.0)
+                        m = _mu(w, law, mu_S, mu_K, v_c)
+                        dm = _dmu(w, law, mu_S, mu_K, v_c)
+                        Fz = F[n + i]
+                        r[a] = F[i] + si * m * Fz
+                        for b in range(nu):
+                            J[a, b] = S[i, U[b]] + si * m * S[n + i, U[b]]
+                        J[a, col_of[i]] += dm * Fz
+                    else:
+                        r[a] = F[i]
+                        for b in range(nu):
+                            J[a, b] = S[i, U[b]]
+                    rmax = max(rmax, abs(r[a]))
+                if rmax <= tol * fscale:
+                    converged = True
                     break
-                J = SU[rows].copy()
-                if rows_slip.size:
-                    J[:rows_slip.size] += (ss * mus)[:, None] * SU[n + rows_slip]
-                    J[np.arange(rows_slip.size), cs] += dm * Fz
-                V[U] += np.linalg.solve(J, -r)
-                if np.any(ss * V[rows_slip] < 0.0):
+                dy = np.linalg.solve(J, -r)
+                for b in range(nu):
+                    V[U[b]] += dy[b]
+                rev_any = False
+                for a in range(nr):
+                    if isslip[a]:
+                        i = rows[a]
+                        if s[i] * V[i] < 0.0:
+                            rev_any = True
+                if rev_any:
+                    converged = True
                     break
-            else:
-                raise InterfaceNotConverged("Newton did not converge for a fixed contact/stick/slip set")
-        Fv = S @ (V - V_tr)
-        f, N = Fv[:n], Fv[n:]
-        fscale = mu_S * max(np.max(np.abs(N)), 1e-300)
-        release = c & (N < 0.0) if unilateral else np.zeros(n, bool)
-        land = (~c) & (V[n:] < vz_target) if unilateral else np.zeros(n, bool)
-        over = c & (s == 0) & (np.abs(f) > mu_S * np.maximum(N, 0.0) + tol * fscale)
-        rev = c & (s != 0) & (s * V[:n] <= 0.0)
-        changed = bool(release.any() or land.any() or over.any() or rev.any())
-        if changed:
-            key = (c.tobytes(), s.tobytes())
-            if key in seen:
-                # the set is cycling: change only the node that violates its law the most
-                d = np.abs(np.diag(S))
-                viol = np.zeros(n)
-                viol[release] = -N[release] / fscale
-                viol[land] = (vz_target[land] - V[n:][land]) * d[n:][land] / fscale
-                viol[over] = (np.abs(f[over]) - mu_S * np.maximum(N[over], 0.0)) / fscale
-                viol[rev] = -s[rev] * V[:n][rev] * d[:n][rev] / fscale
-                keep = np.zeros(n, bool)
-                keep[int(np.argmax(viol))] = True
-                release, land, over, rev = release & keep, land & keep, over & keep, rev & keep
-            seen.add(key)
-            c = (c & ~release) | land
-            s[land | release] = 0
-            s[over] = -np.sign(f[over]).astype(np.int8)
-            V[ix[over]] = 0.0
-            s[rev] = 0
+            if not converged:
+                return 1, V, F, s, it
+        F = S @ (V - V_tr)
+        fscale = 0.0
+        for i in range(n):
+            fscale = max(fscale, abs(F[n + i]))
+        fscale = mu_S * max(fscale, 1e-300)
+        release = np.zeros(n, np.bool_)
+        land = np.zeros(n, np.bool_)
+        over = np.zeros(n, np.bool_)
+        rev = np.zeros(n, np.bool_)
+        changed = False
+        for i in range(n):
+            N = F[n + i]
+            if unilateral:
+                release[i] = c[i] and N < 0.0
+                land[i] = (not c[i]) and V[n + i] < vz_target[i]
+            over[i] = c[i] and s[i] == 0 and abs(F[i]) > mu_S * max(N, 0.0) + tol * fscale
+            rev[i] = c[i] and s[i] != 0 and s[i] * V[i] <= 0.0
+            if release[i] or land[i] or over[i] or rev[i]:
+                changed = True
         if not changed:
-            state = np.where(c, s, 2).astype(np.int8)
-            return ContactSolution(f=f.copy(), N=N.copy(), v=V[:n].copy(), vz=V[n:].copy(), state=state,
-                                   contact=c.copy(), iterations=it)
-    raise InterfaceNotConverged(f"contact/stick/slip set did not settle in {max_iter} iterations")
+            state = np.empty(n, np.int8)
+            for i in range(n):
+                state[i] = s[i] if c[i] else 2
+            return 0, V, F, state, it
+        h = np.int64(1469598103934665603)
+        for i in range(n):
+            h = (h ^ np.int64(3 * (s[i] + 1) + (1 if c[i] else 0))) * np.int64(1099511628211)
+        repeated = False
+        for k in range(nseen):
+            if seen[k] == h:
+                repeated = True
+        seen[nseen] = h
+        nseen += 1
+        if repeated:
+            # the set is cycling: change only the node that violates its law the most
+            best, vbest = -1, -1.0
+            for i in range(n):
+                v = -1.0
+                if release[i]:
+                    v = -F[n + i] / fscale
+                elif land[i]:
+                    v = (vz_target[i] - V[n + i]) * abs(S[n + i, n + i]) / fscale
+                elif over[i]:
+                    v = (abs(F[i]) - mu_S * max(F[n + i], 0.0)) / fscale
+                elif rev[i]:
+                    v = -s[i] * V[i] * abs(S[i, i]) / fscale
+                if v > vbest:
+                    best, vbest = i, v
+            for i in range(n):
+                if i != best:
+                    release[i] = False
+                    land[i] = False
+                    over[i] = False
+                    rev[i] = False
+        for i in range(n):
+            if release[i]:
+                c[i] = False
+                s[i] = 0
+            elif land[i]:
+                c[i] = True
+                s[i] = 0
+            if over[i]:
+                s[i] = -1 if F[i] > 0 else 1
+                V[i] = 0.0
+            if rev[i]:
+                s[i] = 0
+    return 2, V, F, s, it
