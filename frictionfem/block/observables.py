@@ -13,10 +13,13 @@ bulk-sliding event
     ``mu_M_steady`` the mean over the later cycles (with its standard error).
 precursor front ℓ(t)
     the extent, from the trailing edge x = 0, of the contiguous run of base nodes that have
-    slipped since the cycle began (ℓ = midpoint between the last slipped and the first
-    unslipped node; 0 if the trailing node has not slipped, L if all have).
+    come unstuck (slipped, or lifted off: neither carries static friction) since the cycle
+    began (ℓ = midpoint between the last unstuck and the first stuck node; 0 if the trailing
+    node has not come unstuck, L if all have).  After a bulk slip the new cycle starts
+    counting once the trailing node has stopped slipping (the base re-sticks from the
+    leading edge, the trailing zone last).
 instantaneous slip zone ℓ_inst(t)
-    the same for the nodes slipping *now*.
+    the same for the nodes unstuck *now*.
 arrested precursor
     an episode of slip from the trailing edge (ℓ_inst grows from 0) that heals back below
     half of its largest extent before the whole base slips; it is catalogued with its
@@ -192,9 +195,9 @@ class Observer:
             self.armed = True
             self.slipped[:] = False
         if pushing and self.armed:
-            self.slipped |= ex.get("slipped_any", slipping) & (s.state != 2)
+            self.slipped |= ex.get("slipped_any", unstuck)
         ell = _front(self.slipped, self.x, self.L) if pushing else 0.0
-        ell_inst = _front(slipping, self.x, self.L)
+        ell_inst = _front(unstuck, self.x, self.L)
         vmax = ex.get("max_slip_rate", float(np.max(np.abs(s.v_base), initial=0.0)))
         if pushing:
             cyc = self.cycles[-1]
