@@ -4,6 +4,8 @@ Commands
 --------
 ``frictionfem run CONFIG [--set section.key=value ...] [--out DIR] [--force] [--quiet]``
     run the 2D block model and write a run folder (default ``runs/<config name>``).
+``frictionfem oned CONFIG [--set ...] [--out DIR] [--force] [--quiet]``
+    run the 1D effective (viscoelastic sheet) model, same run-folder layout, plus the theory.
 ``frictionfem keys``
     print every configuration key with its type, default, allowed range and meaning.
 ``frictionfem check CONFIG [--set ...]``
@@ -46,7 +48,7 @@ def run(
     quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
 ):
     """Run the 2D viscoelastic block with local Amontons friction and write a run folder."""
-    from .block.interface import TensileContact
+    from .block.interface import InterfaceNotConverged, TensileContact
     from .block.simulate import simulate
     from .io.rundir import RunDirExists
 
@@ -61,6 +63,10 @@ def run(
     except TensileContact as e:
         typer.secho(f"stopped: {e}", fg=typer.colors.RED, err=True)
         raise typer.Exit(code=3)
+    except InterfaceNotConverged as e:
+        typer.secho(f"stopped: the base stick/slip solve did not converge even at solver.dt_min ({e}); "
+                    "lower solver.dt_min or raise solver.max_iter", fg=typer.colors.RED, err=True)
+        raise typer.Exit(code=3)
     s = res.summary
     mu = ", ".join(f"{m:.4f}" for m in s["mu_M"])
     typer.echo(f"run folder: {res.run_dir}")
@@ -69,6 +75,11 @@ def run(
     typer.echo(f"bulk slips: {s['n_slip_events']} (stop: {s['stop_reason']}); precursors catalogued: "
                f"{len(s['precursors'])}; steps: {s['n_steps']}; wall time: {s['wall_time_s']:.1f} s; "
                f"energy residual: {s['energy'].get('residual_rel_physical', float('nan')):.2e}")
+
+
+from .oned.cli import oned_command  # noqa: E402
+
+app.command("oned", help="Run the 1D effective sheet model (docs/oned.md) and write a run folder.")(oned_command)
 
 
 @app.command()

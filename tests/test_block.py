@@ -62,8 +62,8 @@ def test_uniform_pressure_frictionless_base_is_exact(plane):
 
 @pytest.fixture(scope="module")
 def ref_run():
-    """The reference model, coarsened to H/20, to the end of the first bulk slip."""
-    cfg = cfg_of("mesh.element_size=0.05", "loading.n_slip_events=1")
+    """The reference model (H/40) to the end of the first bulk slip."""
+    cfg = cfg_of("loading.n_slip_events=1")
     return simulate(cfg)
 
 

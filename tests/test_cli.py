@@ -105,3 +105,14 @@ def test_config_key_docs_are_current():
     res = runner.invoke(app, ["keys"])
     assert res.exit_code == 0
     assert text == res.output
+
+
+def test_oned_command_through_the_cli(tmp_path):
+    out = tmp_path / "oned"
+    res = runner.invoke(app, ["oned", "models/oned_otsuki2013.toml", "--set", "oned.n_nodes=41",
+                              "--set", "loading.n_slip_events=1", "--out", str(out), "--quiet"])
+    assert res.exit_code == 0, res.output
+    s = json.loads((out / "summary.json").read_text())
+    for key in ("mu_M", "mu_M_first", "ell_c", "precursors", "n_slip_events", "F_N", "ell_c_theory", "mu_M_theory"):
+        assert key in s, key
+    assert 0.1 <= s["mu_M_first"] <= 0.38 + 1e-9

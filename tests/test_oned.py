@@ -52,10 +52,10 @@ def test_adiabatic_front_matches_theory(profile):
     """Slow push (V/v_c = 0.01), virgin sheet, L < ℓ_c: ℓ(F_T/F_N) of the numerics against
     the analytic adiabatic ℓ(F_T) (μ = μ_S in the slipped zone, stuck zone unstrained)."""
     cfg = _cfg(geometry__L=2.0, loading__V=5e-6, loading__n_slip_events=1, loading__ramp_time=5.0,
-               oned__n_nodes=101, oned__pressure_profile=profile, solver__dt_max=0.2, output__interface_every=1000)
+               oned__n_nodes=201, oned__pressure_profile=profile, solver__dt_max=0.2, output__interface_every=1000)
     res = simulate(cfg)
     h = res.history
-    pr = dict(T.params_from_config(cfg), V=0.0)
+    pr = dict(T.params_from_config(cfg), V=0.0)     # the strict adiabatic limit: μ = μ_S in the zone
     pre = (h["cycle"] == 0) & (h["in_event"] == 0) & (h["ell"] > 0.5 * 2.0) & (h["ell"] < 0.95 * 2.0)
     assert pre.sum() > 50
     ell_th = T.adiabatic_ell(h["F_T"][pre], 0.006, 2.0, pr)
@@ -68,33 +68,48 @@ def test_adiabatic_front_matches_theory(profile):
 def test_ell_c_numerics_vs_theory(P, L):
     """ℓ_c measured in the full numerics — where the energy of a kicked fluctuation first
     grows instead of decaying — against the linear-stability theory, over a decade of P."""
+    base = _cfg(geometry__L=L, loading__P_ext=P)
+    th = float(T.ell_c(P, L, T.params_from_config(base)))
+    # stop once the zone is well past the predicted threshold (adiabatic U(ℓ) = ΔμPℓ²/2E'H + ramp)
+    pr = T.params_from_config(base)
+    U_stop = (0.38 - 0.1) * P * (1.2 * th) ** 2 / (2 * pr["E"]) + 2.83e-5 * 10.0
     cfg = _cfg(geometry__L=L, loading__P_ext=P, loading__n_slip_events=1, oned__initial_stress="kinetic",
-               oned__n_nodes=101 if L > 4 else 201, oned__kick=0.05, oned__kick_interval=15.0,
-               output__interface_every=1, output__plots=False)
+               oned__n_nodes=201, oned__kick=0.05, oned__kick_interval=15.0,
+               loading__U_max=U_stop, output__interface_every=1, output__plots=False)
     res = simulate(cfg)
     ell, sig = fluctuation_growth(res)
-    num = ell_c_from_growth(ell, sig)
-    th = float(T.ell_c(P, L, T.params_from_config(cfg)))
+    num = ell_c_from_growth(ell, sig, sigma_sig=0.25 / 15.0)
     assert np.isfinite(num) and np.isfinite(th)
     assert abs(num - th) / th < 0.10, (num, th)
 
 
 # --------------------------------------------------------------------------- μ_M relation
-@pytest.mark.parametrize("P,L", [(0.006, 8.0), (0.02, 8.0)])
-def test_mu_M_follows_the_precursor_length(P, L):
-    """After a bulk slip (state τ = μ_K p), μ_M = F_T(ℓ_c)/F_N, i.e. μ_K + (μ_S − μ_K)·ℓ_c/L
-    for uniform p in the adiabatic limit, with ℓ_c the last quasi-static length before the
-    fast front (both from the numerics; the adiabatic F_T(ℓ) from the theory)."""
-    cfg = _cfg(geometry__L=L, loading__P_ext=P, loading__n_slip_events=1, oned__initial_stress="kinetic",
+@pytest.mark.parametrize("P,L,init", [(0.006, 2.0, "kinetic"), (0.002, 4.0, "kinetic"), (0.006, 1.5, "none")])
+def test_mu_M_matches_theory_when_stable(P, L, init):
+    """Where the theory says the precursor stays stable up to ℓ = L (ℓ_c ≥ L), μ_M is the
+    adiabatic F_T(L)/F_N: μ_K + (μ_S − μ_K)·min(ℓ_c, L)/L after a bulk slip (τ = μ_K p), μ_S from
+    a virgin sheet, each with the creep correction μ(V(1 − x/ℓ)) of the theory."""
+    cfg = _cfg(geometry__L=L, loading__P_ext=P, loading__n_slip_events=1, oned__initial_stress=init,
                oned__n_nodes=101, output__interface_every=1000)
-    s = simulate(cfg).summary
-    lc = s["ell_c"][0]
     pr = T.params_from_config(cfg)
-    pred = float(T.adiabatic_FT(lc, P, L, pr)) / (P * L)
-    assert abs(s["mu_M_first"] - pred) / pred < 0.02, (s["mu_M_first"], pred, lc)
-    # and the textbook form with mu_S in the slipped zone, within the creep correction
-    lin = cfg.friction.mu_K + (cfg.friction.mu_S - cfg.friction.mu_K) * lc / L
-    assert abs(s["mu_M_first"] - lin) / lin < 0.05
+    assert float(T.ell_c(P, L, pr)) >= L
+    s = simulate(cfg).summary
+    th = float(T.mu_M(P, L, pr))
+    assert abs(s["mu_M_first"] - th) / th < 0.02, (s["mu_M_first"], th)
+
+
+def test_mu_M_above_linear_relation_when_unstable():
+    """A finding, recorded (docs/oned.md §6): beyond the linear ℓ_c the 1D precursor saturates
+    into slow oscillating pulses and the fast front starts later, at ℓ_f > ℓ_c, so μ_M lies
+    clearly above μ_K + (μ_S − μ_K)·ℓ_c/L.  Fails if the simple relation starts to hold (or
+    the saturation disappears), so either change is noticed."""
+    P, L = 0.006, 6.0
+    cfg = _cfg(geometry__L=L, loading__P_ext=P, loading__n_slip_events=1, oned__initial_stress="kinetic",
+               oned__n_nodes=61, output__interface_every=1000)
+    s = simulate(cfg).summary
+    th = float(T.mu_M(P, L, T.params_from_config(cfg)))
+    assert s["mu_M_first"] > 1.1 * th, (s["mu_M_first"], th)
+    assert s["mu_M_first"] < cfg.friction.mu_S
 
 
 # --------------------------------------------------------------------------- config and CLI

@@ -253,7 +253,9 @@ def _front(flags, x, L):
 
 
 def simulate(cfg, progress: bool = False) -> Result:
-    """Run the 1D sheet described by a validated :class:`frictionfem.oned.config.OnedConfig`."""
+    """Run the 1D sheet described by a validated :class:`frictionfem.oned.config.OnedConfig`.
+
+    ``progress`` is accepted for symmetry with the block's simulate (no bar: runs take seconds)."""
     wall0 = time.perf_counter()
     sh = Sheet(cfg)
     fr_, ld, so = cfg.friction, cfg.loading, cfg.solver
@@ -276,8 +278,6 @@ def simulate(cfg, progress: bool = False) -> Result:
         f_res = np.zeros(n)
         f_res[sh.fr] = -mK * p[sh.fr_node] * sh.w[sh.fr_node]
         u = np.linalg.solve(sh.Kuu, f_res)
-    # node-0 friction of the pure model (the rod node slips with the rod)
-    N0 = 0.0 if sh.lag else None
     fast_rate = min(vc, 10.0 * ld.V)
     dt_event = so.dt_event_cfl * sh.dx / math.sqrt(sh.E1 / cfg.material.rho)
     dt = min(so.dt_max, 0.1 * max(ld.ramp_time, 1.0), dt_event * 4)
@@ -297,7 +297,6 @@ def simulate(cfg, progress: bool = False) -> Result:
     n_steps = 0
     n_rej = 0
     stop_reason = "max_steps"
-    f_prev = None
 
     def node_state(stick_):
         s_all = np.zeros(sh.N, bool)
@@ -348,7 +347,6 @@ def simulate(cfg, progress: bool = False) -> Result:
         # accept
         u = u + dt * v1
         a0 = (v01 - v0) / dt
-        v_prev0 = v0
         v, u0, v0, t = v1, U1, v01, t1
         stick, sign = st1, sg1
         n_steps += 1
@@ -359,15 +357,12 @@ def simulate(cfg, progress: bool = False) -> Result:
         if not sh.lag:
             f0 = -mu(v0, law, mS, mK, vc) * p[0] * sh.w[0] if v0 > 0 else (-mK * p[0] * sh.w[0] if kinetic else 0.0)
             F_T -= f0
-        _ = v_prev0
         ratio = F_T / F_N
         slipping = node_state(stick)
         slipped |= slipping
         ell = _front(slipped, x, L)
         ell_inst = _front(slipping, x, L)
-        vmax = float(np.max(np.abs(vfr), initial=0.0))
-        if not sh.lag:
-            vmax = max(vmax, 0.0)  # the rod node moves at the rod speed; not a slip rate of the base
+        vmax = float(np.max(np.abs(vfr), initial=0.0))   # base nodes only (the rod node moves at U̇)
         cyc = cycles[-1]
         new_event = False
         if ratio > cyc.peak_ratio:
@@ -448,8 +443,6 @@ def simulate(cfg, progress: bool = False) -> Result:
         if fast or in_event:
             dt_new = min(dt_new, dt_event)
         dt = float(min(max(dt_new, so.dt_min), so.dt_max))
-        f_prev = f1
-    _ = f_prev, N0
     done = [c for c in cycles if not (math.isnan(c.event_end_t) and math.isnan(c.event_start_t))]
     mu_M = [c.peak_ratio for c in done]
     ell_c = [c.ell_qs for c in done]
@@ -525,10 +518,18 @@ def fluctuation_growth(res, t_skip: float = 2.0, max_rel_amp: float = 0.5):
     return np.asarray(ells), np.asarray(sig)
 
 
-def ell_c_from_growth(ell, sigma):
-    """ℓ where the measured growth rate first crosses zero (linear interpolation); nan if never."""
+def ell_c_from_growth(ell, sigma, sigma_sig: float = 0.0):
+    """ℓ where the measured growth rate crosses zero on the way to the first *significant*
+    growth (σ > sigma_sig, e.g. 0.25/kick_interval: the energy grows by e^0.5 over an
+    interval): linear interpolation between the last negative σ before it and the next point.
+    Returns nan if there is no significant growth."""
     ell, sigma = np.asarray(ell), np.asarray(sigma)
-    for i in range(1, ell.size):
-        if sigma[i - 1] < 0 <= sigma[i]:
-            return float(ell[i - 1] + (ell[i] - ell[i - 1]) * (-sigma[i - 1]) / (sigma[i] - sigma[i - 1]))
-    return math.nan
+    big = np.flatnonzero(sigma > sigma_sig)
+    if big.size == 0:
+        return math.nan
+    i = int(big[0])
+    neg = np.flatnonzero(sigma[:i] < 0)
+    if neg.size == 0:
+        return math.nan
+    j = int(neg[-1])
+    return float(ell[j] + (ell[j + 1] - ell[j]) * (-sigma[j]) / (sigma[j + 1] - sigma[j]))
