@@ -102,7 +102,7 @@ def test_spd_factorisation_solves(band_fraction):
 
 
 def test_two_line_fit_recovers_a_kink():
-    from frictionfem.block.observables import two_line_fit
+    from frictionfem.fronts import two_line_fit
     x = np.linspace(0.1, 0.35, 80)
     y = np.where(x < 0.27, 0.5 * x, 0.135 + 4.0 * (x - 0.27))
     xc, yc, (a1, b1), (a2, b2) = two_line_fit(x, y)
@@ -111,7 +111,7 @@ def test_two_line_fit_recovers_a_kink():
 
 
 def test_front_is_the_leading_run_of_the_trailing_edge():
-    from frictionfem.block.observables import _front
+    from frictionfem.fronts import front_extent as _front
     x = np.linspace(0, 4, 9)
     assert _front(np.array([0, 1, 1, 0, 0, 0, 0, 0, 0], bool), x, 4.0) == 0.0   # edge stuck: no front
     assert _front(np.array([1, 1, 1, 0, 1, 0, 0, 0, 0], bool), x, 4.0) == pytest.approx(1.25)

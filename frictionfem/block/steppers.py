@@ -48,13 +48,9 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from ..loading import ramp_displacement, smoothstep
 from .linsolve import factorise_spd
 from .interface import InterfaceNotConverged, TensileContact, solve_contact_interface
-
-
-def smoothstep(s):
-    s = np.clip(s, 0.0, 1.0)
-    return s * s * (3.0 - 2.0 * s)
 
 
 @dataclass
@@ -76,15 +72,7 @@ class Loading:
         return self.P_ext * float(smoothstep(t / self.preload_time))
 
     def U(self, t: float) -> float:
-        tau = t - self.t_push
-        if tau <= 0.0:
-            return 0.0
-        if self.ramp_time <= 0.0:
-            return self.V * tau
-        s = tau / self.ramp_time
-        if s < 1.0:
-            return self.V * self.ramp_time * (s ** 3 - 0.5 * s ** 4)
-        return self.V * self.ramp_time * (0.5 + (s - 1.0))
+        return ramp_displacement(t - self.t_push, self.V, self.ramp_time)
 
     def Udot(self, t: float) -> float:
         tau = t - self.t_push

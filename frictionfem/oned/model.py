@@ -24,7 +24,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.linalg import solve_banded
 
-from ..block.observables import two_line_fit
+from ..fronts import front_extent as _front
+from ..fronts import two_line_fit
+from ..loading import ramp_displacement
 from ..friction import dmu, local_slip_speed, mu
 from .theory import sheet_modulus, sheet_viscosity
 
@@ -37,14 +39,7 @@ class TensileContact(RuntimeError):
 
 def rod_displacement(t: float, V: float, ramp: float) -> float:
     """U(t): velocity ramped smoothly (smoothstep) from 0 to V over ``ramp`` (as the block)."""
-    if t <= 0.0:
-        return 0.0
-    if ramp <= 0.0:
-        return V * t
-    s = t / ramp
-    if s < 1.0:
-        return V * ramp * (s ** 3 - 0.5 * s ** 4)
-    return V * ramp * (0.5 + (s - 1.0))
+    return ramp_displacement(t, V, ramp)
 
 
 @dataclass
@@ -240,16 +235,6 @@ class _Cycle:
     ell_qs: float = math.nan
     ratio_hist: list = field(default_factory=list)
     ell_hist: list = field(default_factory=list)
-
-
-def _front(flags, x, L):
-    if flags.size == 0 or not flags[0]:
-        return 0.0
-    bad = np.flatnonzero(~flags)
-    if bad.size == 0:
-        return L
-    j = int(bad[0])
-    return 0.5 * (x[j - 1] + x[j])
 
 
 def simulate(cfg, progress: bool = False) -> Result:

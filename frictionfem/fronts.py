@@ -1,0 +1,67 @@
+"""Front observables shared by every interface model (the 2D block, the 1D sheet).
+
+Pure functions of arrays: the extent of a slipped zone from the pushed edge, and Katano's
+two-line construction of the critical length.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def two_line_fit(x: np.ndarray, y: np.ndarray, min_points: int = 3):
+    """Fit y(x) by two straight lines meeting anywhere (least squares over every split of the
+    x-sorted points, each side with ≥ ``min_points``; O(n) with cumulative sums).  Returns
+    (x_c, y_c, (a1, b1), (a2, b2)) with the intersection (x_c, y_c), or ``None`` when there
+    are too few points, the slopes are equal or the lines meet outside the data."""
+    x = np.asarray(x, float)
+    y = np.asarray(y, float)
+    o = np.argsort(x, kind="stable")
+    x, y = x[o], y[o]
+    n = x.size
+    if n < 2 * min_points:
+        return None
+
+    def sums(a, b):
+        c = lambda v: np.concatenate([[0.0], np.cumsum(v)])
+        return c(np.ones_like(a)), c(a), c(b), c(a * a), c(a * b), c(b * b)
+
+    def fit(S, lo, hi):
+        m = S[0][hi] - S[0][lo]
+        sx, sy = S[1][hi] - S[1][lo], S[2][hi] - S[2][lo]
+        sxx, sxy, syy = S[3][hi] - S[3][lo], S[4][hi] - S[4][lo], S[5][hi] - S[5][lo]
+        vx = sxx - sx * sx / m
+        cxy = sxy - sx * sy / m
+        vy = syy - sy * sy / m
+        with np.errstate(divide="ignore", invalid="ignore"):
+            a = np.where(vx > 0, cxy / vx, np.nan)
+            sse = np.where(vx > 0, vy - a * cxy, np.inf)
+        b = (sy - a * sx) / m
+        return a, b, sse
+
+    S = sums(x, y)
+    k = np.arange(min_points, n - min_points + 1)
+    a1, b1, e1 = fit(S, np.zeros_like(k), k)
+    a2, b2, e2 = fit(S, k, np.full_like(k, n))
+    tot = e1 + e2
+    if not np.isfinite(tot).any():
+        return None
+    i = int(np.nanargmin(np.where(np.isfinite(tot), tot, np.nan)))
+    A1, B1, A2, B2 = float(a1[i]), float(b1[i]), float(a2[i]), float(b2[i])
+    if A1 == A2:
+        return None
+    xc = (B2 - B1) / (A1 - A2)
+    if not (x[0] <= xc <= x[-1]):
+        return None
+    return float(xc), float(A1 * xc + B1), (A1, B1), (A2, B2)
+
+
+def front_extent(flags: np.ndarray, x: np.ndarray, L: float) -> float:
+    """Extent from x = 0 of the leading run of True flags (midpoint convention)."""
+    if flags.size == 0 or not flags[0]:
+        return 0.0
+    bad = np.flatnonzero(~flags)
+    if bad.size == 0:
+        return L
+    j = int(bad[0])
+    return 0.5 * (x[j - 1] + x[j])
