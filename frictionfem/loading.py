@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 
 def smoothstep(s):
@@ -11,8 +12,10 @@ def smoothstep(s):
     return s * s * (3.0 - 2.0 * s)
 
 
+@njit(cache=True)
 def ramp_displacement(tau: float, V: float, ramp: float) -> float:
-    """Rod displacement τ after the start when its velocity rises as V·smoothstep(τ/ramp)."""
+    """Rod displacement τ after the start when its velocity rises as V·smoothstep(τ/ramp)
+    (compiled, so that the explicit kernel calls the same function)."""
     if tau <= 0.0:
         return 0.0
     if ramp <= 0.0:

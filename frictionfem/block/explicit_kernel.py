@@ -15,6 +15,8 @@ import math
 import numpy as np
 from numba import njit
 
+from ..loading import ramp_displacement
+
 LAW_IDS = {"hyperbolic": 0, "exponential": 1, "amontons": 2}
 
 
@@ -25,19 +27,6 @@ def _smooth(s):
     if s >= 1.0:
         return 1.0
     return s * s * (3.0 - 2.0 * s)
-
-
-@njit(cache=True)
-def _U(t, V, t_push, ramp):
-    tau = t - t_push
-    if tau <= 0.0:
-        return 0.0
-    if ramp <= 0.0:
-        return V * tau
-    s = tau / ramp
-    if s < 1.0:
-        return V * ramp * (s ** 3 - 0.5 * s ** 4)
-    return V * ramp * (0.5 + (s - 1.0))
 
 
 @njit(cache=True)
@@ -111,7 +100,7 @@ def explicit_chunk(nsteps, t, dt, u, vh, m, Kp, Ki, Kx, Cp, Ci, Cx, f_top, P_ext
         for i in range(zextra.size):
             vn[zextra[i]] = 0.0
         # rod: exact displacement
-        U1 = _U(t + dt, V, t_push, ramp)
+        U1 = ramp_displacement(t + dt - t_push, V, ramp)
         FT = 0.0
         wrod = 0.0
         for i in range(rx.size):
