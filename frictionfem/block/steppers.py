@@ -26,7 +26,9 @@ condensed stick/slip/contact solve on the base nodes (:mod:`.interface`, exact s
 back-substitution.  Stick means v₁ = 0 at that node; contact means u_z,1 = 0.
 
 Step-size control: a step is rejected and halved when F_T/F_N changed by more than
-rtol·μ_S, when a base velocity changed by more than 250·rtol·(max|v| + V), or when more than
+rtol·μ_S (``sliding_ratio_factor`` = 10 times that while the whole base slides: the peak is
+past and the velocity limit resolves the slip; measured at L/H = 4, H/10 over three cycles,
+μ_M of every cycle unchanged to 2e-4 and within 0.2 % of the explicit run), when a base velocity changed by more than 250·rtol·(max|v| + V), or when more than
 ``max_switch`` nodes changed stick/slip state (unless Δt is already below a quarter of the
 shear-wave transit time of one element, below which fronts are resolved anyway); it is
 doubled after ``grow_after`` steps in a row that used less than half of every allowance.
@@ -121,6 +123,7 @@ class ImplicitStepper:
 
     max_switch = 2
     grow_after = 3
+    sliding_ratio_factor = 10.0
     # keep A⁻¹E for the trial velocities only when it is small: reading a dense X costs more
     # than a banded back-substitution once it passes a few MB (measured at H/40)
     max_dense_bytes = 4 * 2 ** 20
@@ -341,6 +344,10 @@ class ImplicitStepper:
             dvb = np.max(np.abs(r["vb"] - vb0), initial=0.0)
             nswitch = int(np.count_nonzero(r["s"] != s))
             lim_r = self.rtol * mu_S
+            if np.all(s != 0) and np.all(r["s"] != 0):
+                # the whole base slides: the peak is behind us; the velocity limit resolves
+                # the dynamics of the slip
+                lim_r *= self.sliding_ratio_factor
             lim_v = 250.0 * self.rtol * (vmax + self.cfg.loading.V)
             q = max(dratio / lim_r, dvb / lim_v)
             switch_ok = nswitch <= self.max_switch or r["dt"] <= self.dt_front
