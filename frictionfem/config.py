@@ -619,6 +619,8 @@ class Output(_Section):
         Time between VTK snapshots, ``> 0``.
     plots : bool
         Produce plots.
+    xt_every : int
+        Keep every n-th recorded step in ``interface.npz`` (x-t maps grow as steps × nodes).
     history_every : int
         Record every n-th step in the history, ``>= 1``.
     """
@@ -630,6 +632,9 @@ class Output(_Section):
     vtk_interval: float = _float(10.0, "time between VTK snapshots", gt=0.0)
     plots: bool = _bool(True, "produce plots")
     history_every: int = _int(1, "record every n-th step in the history", ge=1)
+    xt_every: int = _int(
+        1, "record the base x-t arrays (interface.npz) every n-th recorded step (and at every event)", ge=1
+    )
 
 
 #: Section name -> section dataclass, in file order.

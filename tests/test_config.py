@@ -63,7 +63,7 @@ EXPECTED_DEFAULTS = {
         "cfl": 0.5,
         "max_steps": 5_000_000,
     },
-    "output": {"dir": "", "vtk": True, "vtk_interval": 10.0, "plots": True, "history_every": 1},
+    "output": {"dir": "", "vtk": True, "vtk_interval": 10.0, "plots": True, "history_every": 1, "xt_every": 1},
 }
 
 
@@ -601,6 +601,7 @@ _PLAUSIBLE = {
         "vtk_interval": _fl(1e-3, 100),
         "plots": st.booleans(),
         "history_every": st.integers(1, 100),
+        "xt_every": st.integers(1, 100),
     },
 }
 _plausible_sections = st.fixed_dictionaries(

@@ -80,6 +80,8 @@ class Observer:
         self.fast_rate = min(cfg.friction.v_c, 10.0 * cfg.loading.V)
         self.min_precursor = 2.0 * ops.L / ops.nx
         self.every = record_every or cfg.output.history_every
+        self.xt_every = getattr(cfg.output, "xt_every", 1)
+        self._n_rec = 0
         self.hist: dict[str, list] = {k: [] for k in (
             "step", "t", "dt", "U", "F_T", "F_N", "N_sum", "ratio", "ell", "ell_inst", "n_stuck", "n_lifted",
             "max_slip_rate", "work_in", "elastic", "kinetic", "viscous", "friction", "numerical",
@@ -201,9 +203,11 @@ class Observer:
                            ("force_balance", force_res), ("in_event", int(self.in_event)),
                            ("cycle", max(len(self.cycles) - 1, 0))):
                 h[k].append(val)
+            self._n_rec += 1
+        if (self.n_steps % self.every == 0 and self._n_rec % self.xt_every == 0) or self.new_events:
             fi = self.iface
             fi["t"].append(s.t)
-            fi["slip"].append(u[ops.base_x].copy())
+            fi["slip"].append(s.u[ops.base_x].copy())
             fi["slip_rate"].append(s.v_base.copy())
             fi["tau"].append(-s.f_base / ops.trib)
             fi["p"].append(s.N_base / ops.trib)
