@@ -161,26 +161,21 @@ class ImplicitStepper:
         self.rejections = {"interface": 0, "ratio": 0, "velocity": 0, "switch": 0}
 
     # -- per step size ---------------------------------------------------------------
-    def coefficients(self, dt: float, omega: float | None):
+    def coefficients(self, dt: float):
         """(a_M, a_C, c_u): A = a_M M + a_C (C + c_u K) and u₁ = c_u v₁ + d.
 
-        θ-scheme: (1/Δt, θ, θΔt).  BDF2 with step ratio ω = Δt/Δt_prev (the run loop uses
-        ω = 1 only; ω = None is BDF1): α0 = (1+2ω)/((1+ω)Δt), coefficients (α0, 1, 1/α0)."""
+        θ-scheme: (1/Δt, θ, θΔt).  BDF2 at a constant step: (3/(2Δt), 1, 2Δt/3)."""
         if self.scheme == "theta":
             return 1.0 / dt, self.theta, self.theta * dt
-        if omega is None:
-            a0 = 1.0 / dt
-        else:
-            a0 = (1.0 + 2.0 * omega) / ((1.0 + omega) * dt)
+        a0 = 1.5 / dt
         return a0, 1.0, 1.0 / a0
 
-    def level(self, k: int, omega: float | None = None) -> dict:
-        key = (k, None if (omega is None or self.scheme == "theta") else round(omega, 12))
-        if key in self._cache:
-            return self._cache[key]
+    def level(self, k: int) -> dict:
+        if k in self._cache:
+            return self._cache[k]
         import time
         dt = self.dt_max * 2.0 ** (-k)
-        aM, aC, cu = self.coefficients(dt, key[1])
+        aM, aC, cu = self.coefficients(dt)
         ops = self.ops
         t0 = time.perf_counter()
         A = (aM * self.M + aC * ops.C + (aC * cu) * ops.K).tocsr()
@@ -205,14 +200,16 @@ class ImplicitStepper:
         keep = X.nbytes <= self.max_dense_bytes
         lev = {"dt": dt, "lu": lu, "S": S, "APF": APF, "APP": APP, "X": X if keep else None, "bl": bl,
                "coef": (aM, aC, cu)}
-        self._cache[key] = lev
+        self._cache[k] = lev
         return lev
 
     # -- one step --------------------------------------------------------------------
-    def step(self, k, t, u, v, u_prev, v_prev, omega, v0, s0):
+    def step(self, k, t, u, v, u_prev, v_prev, v0, s0):
+        """One step of size dt_max·2⁻ᵏ from (u, v); (u_prev, v_prev) is the state one step
+        back (BDF2's history), v0/s0 the warm start of the base solve."""
         import time
         ops, th, L = self.ops, self.theta, self.loading
-        lev = self.level(k, omega)
+        lev = self.level(k)
         dt = lev["dt"]
         aM, aC, cu = lev["coef"]
         t1 = t + dt
@@ -223,11 +220,7 @@ class ImplicitStepper:
             F0 = P0 * ops.f_top - ops.K @ u - ops.C @ v
             b = m * v / dt + (1 - th) * F0 + th * (P1 * ops.f_top - ops.K @ d)
         else:
-            if omega is None:
-                a1, a2 = -1.0 / dt, 0.0
-            else:
-                a1 = -(1.0 + omega) / dt
-                a2 = omega * omega / ((1.0 + omega) * dt)
+            a1, a2 = -2.0 / dt, 0.5 / dt
             d = -(a1 * u + a2 * u_prev) / aM
             b = P1 * ops.f_top - m * (a1 * v + a2 * v_prev) - ops.K @ d
         # u₁ = cu v₁ + d: the prescribed displacements fix the prescribed velocities
@@ -328,9 +321,8 @@ class ImplicitStepper:
                 v_hist = v - h * acc
             else:
                 u_hist, v_hist = u_prev, v_prev
-            omega = 1.0
             try:
-                r = self.step(k, t, u, v, u_hist, v_hist, omega, vb0, s)
+                r = self.step(k, t, u, v, u_hist, v_hist, vb0, s)
             except InterfaceNotConverged:
                 if k >= kmax:
                     raise
