@@ -1,0 +1,29 @@
+"""The studies' --quick modes run end to end (CI runs them) and write what they promise."""
+
+from __future__ import annotations
+
+import csv
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _run(script, out, *extra):
+    res = subprocess.run([sys.executable, str(ROOT / "studies" / script), "--quick", "--out", str(out), *extra],
+                         capture_output=True, text=True, timeout=600, cwd=ROOT)
+    assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
+    return res
+
+
+def test_oned_vs_fem_quick(tmp_path):
+    _run("oned_vs_fem.py", tmp_path)
+    rows = list(csv.DictReader(open(tmp_path / "mu_M_vs_FN.csv")))
+    assert len(rows) >= 2
+    for r in rows:
+        for key in ("mu_M_1d_none", "mu_M_2d_first"):
+            assert 0.1 - 1e-9 <= float(r[key]) <= 0.38 + 1e-9
+    assert (tmp_path / "mu_M_vs_FN.png").stat().st_size > 1000
