@@ -6,6 +6,12 @@ Commands
     run the 2D block model and write a run folder (default ``runs/<config name>``).
 ``frictionfem oned CONFIG [--set ...] [--out DIR] [--force] [--quiet]``
     run the 1D effective (viscoelastic sheet) model, same run-folder layout, plus the theory.
+``frictionfem sweep SWEEP.toml [--jobs N] [--scheduler ADDRESS] [--out DIR]``
+    run a sweep over any config keys (block or 1D), resumable, results in DIR/results.csv.
+``frictionfem fit RESULTS.csv [--x F_N] [--y mu_M_steady] [--by L] [--y0 mu_K|free|VALUE]``
+    fit the exponent of y − y₀ ∝ x^a per group with a bootstrap CI; fit.json and a plot.
+``frictionfem gw CONFIG [--set ...] [--out DIR]``
+    Greenwood–Williamson totals (d, W, A_r, F, μ) and log–log plots.
 ``frictionfem keys``
     print every configuration key with its type, default, allowed range and meaning.
 ``frictionfem check CONFIG [--set ...]``
@@ -77,9 +83,16 @@ def run(
                f"energy residual: {s['energy'].get('residual_rel_physical', float('nan')):.2e}")
 
 
+from .asperity.cli import gw_command  # noqa: E402
 from .oned.cli import oned_command  # noqa: E402
+from .sweep_cli import fit_command, sweep_command  # noqa: E402
 
 app.command("oned", help="Run the 1D effective sheet model (docs/oned.md) and write a run folder.")(oned_command)
+app.command("sweep", help="Run a load/size sweep (block or 1D) in parallel, resumable; writes results.csv.")(
+    sweep_command)
+app.command("fit", help="Fit y = y0 + C x^a per group of a results.csv, with a bootstrap CI and local slopes.")(
+    fit_command)
+app.command("gw", help="Greenwood-Williamson multi-asperity totals A_r, W, F, mu against separation.")(gw_command)
 
 
 @app.command()

@@ -27,3 +27,14 @@ def test_oned_vs_fem_quick(tmp_path):
         for key in ("mu_M_1d_none", "mu_M_2d_first"):
             assert 0.1 - 1e-9 <= float(r[key]) <= 0.38 + 1e-9
     assert (tmp_path / "mu_M_vs_FN.png").stat().st_size > 1000
+
+
+@pytest.mark.parametrize("script", ["load_sweep.py", "size_sweep.py", "collapse.py", "katano_two_lines.py",
+                                    "gw_vs_bem.py", "scales.py"])
+def test_study_quick_mode_writes_figures_and_a_table(tmp_path, script):
+    _run(script, tmp_path)
+    written = [p for p in tmp_path.rglob("*") if p.is_file()]
+    pngs = [p for p in written if p.suffix == ".png" and p.stat().st_size > 1000]
+    tables = [p for p in written if p.suffix in (".csv", ".json") and p.stat().st_size > 0]
+    assert pngs, f"{script} wrote no figure"
+    assert tables, f"{script} wrote no table"

@@ -1,0 +1,503 @@
+"""Load/size sweeps: many runs of one model, resumable, in parallel (joblib or dask.distributed).
+
+A sweep file (TOML)::
+
+    base = "models/otsuki2013_2d.toml"   # the model file every point starts from
+    kind = "block"                       # "block" (2D FEM) or "oned" (1D sheet)
+    out = "runs/sweeps/load"             # optional; the CLI's --out wins
+    description = "free text"            # optional
+
+    [set]                                # fixed overrides (dotted keys, TOML values)
+    "mesh.element_size" = 0.1
+
+    [grid]                               # Cartesian product of the varied keys ...
+    "loading.P_ext" = [0.002, 0.004, 0.008]
+    "geometry.L" = [4.0, 8.0]
+
+    # ... or an explicit list instead of [grid]:
+    # [[points]]
+    # "loading.P_ext" = 0.002
+    # "geometry.L" = 4.0
+
+Defaults added by the sweep unless the sweep file sets the key itself (in ``[set]``, ``[grid]``
+or ``[[points]]``): for ``kind = "block"`` ``loading.n_slip_events = max(base value, 4)`` (so
+that ``mu_M_steady`` averages >= 3 cycles) and ``output.vtk = false``; for both kinds nothing
+else.  Every point's resolved configuration is validated before anything runs.
+
+Layout of the output folder ``DIR``::
+
+    DIR/sweep.json                 the sweep: base, kind, set, varied keys, points (hash + params)
+    DIR/points/<hash>/             one run folder per point (config.toml ... summary.json last)
+    DIR/points/<hash>/failed.json  written instead when the run raised (error + traceback)
+    DIR/results.csv                one row per point, rewritten atomically after each completion
+
+A point is keyed by ``sha256(kind + "\\n" + cfg.to_toml())`` (first 16 hex digits), so a rerun
+skips points whose ``summary.json`` exists and retries failed or unfinished ones.
+
+Python API::
+
+    from frictionfem.sweep import load_sweep, run_sweep
+    sw = load_sweep("models/sweep_load.toml")        # validates everything, computes nothing
+    res = run_sweep(sw, jobs=2)                      # or scheduler="tcp://host:8786"
+    res.rows                                         # list of dicts (the results.csv rows)
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import math
+import time
+import tomllib
+import traceback
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Mapping
+
+from .config import ConfigError
+from .io import rundir
+
+__all__ = ["Sweep", "Point", "SweepResult", "load_sweep", "sweep_from_dict", "run_sweep", "point_hash",
+           "expand_grid", "read_results", "RESULT_COLUMNS", "KINDS"]
+
+KINDS = ("block", "oned")
+TOP_KEYS = ("base", "kind", "out", "description", "set", "grid", "points")
+#: result columns after the varied parameters
+RESULT_COLUMNS = ("F_N", "P_ext", "L", "mu_S", "mu_K", "mu_M_first", "mu_M_steady", "mu_M_steady_stderr",
+                  "ell_c", "ell_c_two_line", "ell_c_theory", "mu_M_theory", "n_precursors", "n_slip_events",
+                  "stop_reason", "status", "error", "wall_time_s", "hash", "run_dir")
+BLOCK_MIN_SLIP_EVENTS = 4
+#: columns of results.csv that are always text
+TEXT_COLUMNS = ("status", "error", "stop_reason", "hash", "run_dir")
+
+
+# ---------------------------------------------------------------------------
+# configs of either kind
+# ---------------------------------------------------------------------------
+
+def _validate(kind: str, raw: dict):
+    if kind == "block":
+        from .config import validate
+    else:
+        from .oned.config import validate
+    return validate(raw)
+
+
+def _known_keys(kind: str) -> dict[str, tuple[str, ...]]:
+    if kind == "block":
+        from .config import SECTIONS
+        from dataclasses import fields
+        return {s: tuple(f.name for f in fields(c)) for s, c in SECTIONS.items()}
+    from .oned.config import SCHEMA
+    return {s: tuple(k) for s, k in SCHEMA.items()}
+
+
+def _get(cfg, dotted: str):
+    s, k = dotted.split(".")
+    return getattr(getattr(cfg, s), k)
+
+
+def _check_dotted(kind: str, dotted: Any, where: str) -> str:
+    if not isinstance(dotted, str) or dotted.count(".") != 1:
+        raise ConfigError(f"{where}: key {dotted!r} must be a dotted 'section.key' string "
+                          "(quote it in TOML: \"loading.P_ext\" = ...)")
+    s, k = dotted.split(".")
+    known = _known_keys(kind)
+    if s not in known:
+        raise ConfigError(f"{where}: unknown key {dotted!r}: no section [{s}] in a {kind} model; "
+                          f"known sections: {', '.join(known)}")
+    if k not in known[s]:
+        raise ConfigError(f"{where}: unknown key {dotted!r}; known keys in [{s}]: {', '.join(known[s])}")
+    return dotted
+
+
+def point_hash(kind: str, cfg) -> str:
+    """Key of a point: first 16 hex digits of sha256(kind + newline + resolved TOML)."""
+    return hashlib.sha256((kind + "\n" + cfg.to_toml()).encode("utf-8")).hexdigest()[:16]
+
+
+def expand_grid(grid: Mapping[str, list]) -> list[dict]:
+    """Cartesian product of ``{key: [values]}``, in key order, last key fastest."""
+    keys = list(grid)
+    return [dict(zip(keys, combo)) for combo in itertools.product(*(grid[k] for k in keys))]
+
+
+# ---------------------------------------------------------------------------
+# the sweep
+# ---------------------------------------------------------------------------
+
+@dataclass
+class Point:
+    params: dict                 # the varied keys -> values
+    config: Any                  # the validated resolved config
+    hash: str
+
+    def run_dir(self, out: Path) -> Path:
+        return Path(out) / "points" / self.hash
+
+
+@dataclass
+class Sweep:
+    base: Path
+    kind: str
+    fixed: dict                  # [set] plus the sweep defaults
+    varied: list[str]
+    points: list[Point]
+    out: Path | None = None
+    description: str = ""
+    origin: str = ""
+    defaults: dict = field(default_factory=dict)   # what the sweep added by default
+
+    def to_dict(self) -> dict:
+        return {"base": str(self.base), "kind": self.kind, "description": self.description, "set": self.fixed,
+                "defaults_added": self.defaults, "varied": self.varied,
+                "points": [{"hash": p.hash, **p.params} for p in self.points]}
+
+
+def _resolve_base(base: str, origin_dir: Path) -> Path:
+    b = Path(base)
+    if b.is_absolute():
+        cands = [b]
+    else:
+        cands = [Path.cwd() / b, origin_dir / b] + [p / b for p in origin_dir.resolve().parents]
+    for c in cands:
+        if c.is_file():
+            return c
+    raise ConfigError(f"base model file {base!r} not found (looked relative to the current folder and to "
+                      f"{origin_dir} and its parents)")
+
+
+def sweep_from_dict(data: Mapping[str, Any], origin: str | Path = "<sweep>", base_dir: Path | None = None) -> Sweep:
+    """Validate a parsed sweep file and resolve (and validate) every point's configuration."""
+    where = str(origin)
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"{where}: a sweep file must be a TOML table")
+    unknown = [k for k in data if k not in TOP_KEYS]
+    if unknown:
+        raise ConfigError(f"{where}: unknown top-level key(s) {', '.join(map(repr, unknown))}; "
+                          f"allowed: {', '.join(TOP_KEYS)}")
+    if "base" not in data or not isinstance(data["base"], str):
+        raise ConfigError(f"{where}: 'base' (the model file, a string) is required")
+    kind = data.get("kind", "block")
+    if kind not in KINDS:
+        raise ConfigError(f"{where}: kind = {kind!r} is not allowed; allowed: {', '.join(map(repr, KINDS))}")
+    base_dir = Path(base_dir) if base_dir is not None else Path(".")
+    base = _resolve_base(data["base"], base_dir)
+    try:
+        raw_base = tomllib.loads(base.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(f"{base}: TOML syntax error: {e}") from None
+    fixed = data.get("set", {})
+    if not isinstance(fixed, Mapping):
+        raise ConfigError(f"{where}: [set] must be a table of dotted keys")
+    fixed = {_check_dotted(kind, k, f"{where} [set]"): v for k, v in fixed.items()}
+    if "grid" in data and "points" in data:
+        raise ConfigError(f"{where}: give either [grid] or [[points]], not both")
+    if "grid" in data:
+        grid = data["grid"]
+        if not isinstance(grid, Mapping) or not grid:
+            raise ConfigError(f"{where}: [grid] must be a non-empty table of dotted key = [values]")
+        for k, v in grid.items():
+            _check_dotted(kind, k, f"{where} [grid]")
+            if not isinstance(v, list) or not v:
+                raise ConfigError(f"{where} [grid]: {k!r} must be a non-empty list of values, got {v!r}")
+            if k in fixed:
+                raise ConfigError(f"{where}: {k!r} is both in [set] and in [grid]")
+        combos = expand_grid(grid)
+        varied = list(grid)
+    elif "points" in data:
+        pts = data["points"]
+        if not isinstance(pts, list) or not pts or not all(isinstance(p, Mapping) for p in pts):
+            raise ConfigError(f"{where}: [[points]] must be a non-empty array of tables")
+        varied = []
+        for i, p in enumerate(pts):
+            for k in p:
+                _check_dotted(kind, k, f"{where} [[points]] #{i + 1}")
+                if k in fixed:
+                    raise ConfigError(f"{where}: {k!r} is both in [set] and in [[points]] #{i + 1}")
+                if k not in varied:
+                    varied.append(k)
+        combos = [dict(p) for p in pts]
+    else:
+        combos, varied = [{}], []
+    # defaults of the sweep (unless set explicitly anywhere in the sweep file)
+    defaults: dict = {}
+    if kind == "block":
+        if "loading.n_slip_events" not in fixed and "loading.n_slip_events" not in varied:
+            n0 = raw_base.get("loading", {}).get("n_slip_events", 3)
+            defaults["loading.n_slip_events"] = max(int(n0), BLOCK_MIN_SLIP_EVENTS)
+        if "output.vtk" not in fixed and "output.vtk" not in varied:
+            defaults["output.vtk"] = False
+    points: list[Point] = []
+    seen: dict[str, int] = {}
+    problems = []
+    for i, combo in enumerate(combos):
+        raw = {s: dict(b) if isinstance(b, dict) else b for s, b in raw_base.items()}
+        for dotted, v in {**defaults, **fixed, **combo}.items():
+            s, k = dotted.split(".")
+            raw.setdefault(s, {})[k] = v
+        try:
+            cfg = _validate(kind, raw)
+        except ConfigError as e:
+            problems.append(f"point #{i + 1} {combo}: {e}")
+            continue
+        h = point_hash(kind, cfg)
+        if h in seen:
+            problems.append(f"point #{i + 1} {combo} resolves to the same configuration as point #{seen[h] + 1}")
+            continue
+        seen[h] = i
+        points.append(Point(params=combo, config=cfg, hash=h))
+    if problems:
+        raise ConfigError.from_problems(problems, context=where)
+    out = data.get("out")
+    if out is not None and not isinstance(out, str):
+        raise ConfigError(f"{where}: 'out' must be a string (a folder)")
+    return Sweep(base=base, kind=kind, fixed={**defaults, **fixed}, varied=varied, points=points,
+                 out=Path(out) if out else None, description=str(data.get("description", "")), origin=where,
+                 defaults=defaults)
+
+
+def load_sweep(path: str | Path) -> Sweep:
+    """Read and validate a sweep file (every point's configuration too); runs nothing."""
+    p = Path(path)
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ConfigError(f"sweep file not found: {p}") from None
+    except IsADirectoryError:
+        raise ConfigError(f"sweep path is a directory, not a file: {p}") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(f"{p}: TOML syntax error: {e}") from None
+    sw = sweep_from_dict(data, origin=p, base_dir=p.parent)
+    if sw.out is None:
+        sw.out = Path("runs") / "sweeps" / p.stem
+    return sw
+
+
+# ---------------------------------------------------------------------------
+# running one point (a module-level function: picklable for joblib/dask)
+# ---------------------------------------------------------------------------
+
+def _run_block(cfg, out: Path):
+    from .block.simulate import simulate
+    return simulate(cfg, out=out, force=True, progress=False)
+
+
+def _run_oned(cfg, out: Path):
+    from .oned.cli import run_oned
+    return run_oned(cfg, out, force=True, progress=False)
+
+
+#: kind -> callable(cfg, run_dir) that writes the run folder (summary.json last); tests may patch it
+RUNNERS: dict[str, Callable] = {"block": _run_block, "oned": _run_oned}
+
+
+def run_point(kind: str, toml_text: str, run_dir: str) -> dict:
+    """Run one point into ``run_dir``; never raises: returns {"status": "ok"|"failed", ...}."""
+    import warnings
+    rd = Path(run_dir)
+    t0 = time.perf_counter()
+    try:
+        cfg = _validate(kind, tomllib.loads(toml_text))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            RUNNERS[kind](cfg, rd)
+        if not (rd / "summary.json").is_file():
+            raise RuntimeError("the run returned without writing summary.json")
+        return {"status": "ok", "error": "", "run_dir": str(rd)}
+    except Exception as e:  # noqa: BLE001 -- a failing point must not stop the others
+        err = f"{type(e).__name__}: {e}"
+        try:
+            rd.mkdir(parents=True, exist_ok=True)
+            (rd / "summary.json").unlink(missing_ok=True)
+            rundir.write_json_atomic(rd / "failed.json", {"error": err, "traceback": traceback.format_exc(),
+                                                          "wall_time_s": time.perf_counter() - t0})
+        except Exception:  # noqa: BLE001
+            pass
+        return {"status": "failed", "error": err, "run_dir": str(rd)}
+
+
+# ---------------------------------------------------------------------------
+# results
+# ---------------------------------------------------------------------------
+
+def _f(x) -> float:
+    try:
+        return float(x) if x is not None else math.nan
+    except (TypeError, ValueError):
+        return math.nan
+
+
+def point_row(sw: Sweep, p: Point, out: Path) -> dict:
+    """The results.csv row of a point, from its run folder (status ok/failed/pending)."""
+    rd = p.run_dir(out)
+    cfg = p.config
+    row: dict[str, Any] = {k: v for k, v in p.params.items()}
+    for k in sw.varied:
+        row.setdefault(k, _get(cfg, k))
+    row.update({c: math.nan for c in RESULT_COLUMNS})
+    row.update({"P_ext": cfg.loading.P_ext, "L": cfg.geometry.L, "mu_S": cfg.friction.mu_S,
+                "mu_K": cfg.friction.mu_K, "F_N": cfg.loading.P_ext * cfg.geometry.L, "hash": p.hash,
+                "run_dir": str(rd), "error": "", "stop_reason": "", "status": "pending"})
+    sfile, ffile = rd / "summary.json", rd / "failed.json"
+    if sfile.is_file():
+        try:
+            s = json.loads(sfile.read_text(encoding="utf-8"))
+        except (OSError, ValueError) as e:
+            row.update(status="failed", error=f"unreadable summary.json: {e}")
+            return row
+        ell = s.get("ell_c") or []
+        e2 = s.get("ell_c_two_line") or []
+        row.update({
+            "F_N": _f(s.get("F_N")), "mu_M_first": _f(s.get("mu_M_first")), "mu_M_steady": _f(s.get("mu_M_steady")),
+            "mu_M_steady_stderr": _f(s.get("mu_M_steady_stderr")), "ell_c": _f(ell[0]) if ell else math.nan,
+            "ell_c_two_line": _f(e2[0]) if e2 else math.nan, "ell_c_theory": _f(s.get("ell_c_theory")),
+            "mu_M_theory": _f(s.get("mu_M_theory")), "n_precursors": len(s.get("precursors") or []),
+            "n_slip_events": s.get("n_slip_events", math.nan), "stop_reason": s.get("stop_reason", ""),
+            "wall_time_s": _f(s.get("wall_time_s")), "status": "ok"})
+    elif ffile.is_file():
+        try:
+            fj = json.loads(ffile.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            fj = {"error": "failed (unreadable failed.json)"}
+        row.update(status="failed", error=str(fj.get("error", "")).replace("\n", " "),
+                   wall_time_s=_f(fj.get("wall_time_s")))
+    return row
+
+
+def write_results(rows: list[dict], path: Path, varied: list[str]) -> Path:
+    cols = list(varied) + [c for c in RESULT_COLUMNS if c not in varied]
+    return rundir.write_csv_atomic(path, {c: [r.get(c) for r in rows] for c in cols})
+
+
+def read_results(path: str | Path) -> list[dict]:
+    """Read a results.csv: numbers become floats, empty cells NaN, other text stays text."""
+    import csv
+    rows = []
+    with open(path, newline="", encoding="utf-8") as fh:
+        for r in csv.DictReader(fh):
+            d = {}
+            for k, v in r.items():
+                if k in TEXT_COLUMNS:
+                    d[k] = v or ""
+                    continue
+                if v is None or v == "":
+                    d[k] = math.nan
+                    continue
+                try:
+                    d[k] = float(v)
+                except ValueError:
+                    d[k] = v
+            rows.append(d)
+    return rows
+
+
+@dataclass
+class SweepResult:
+    out: Path
+    rows: list[dict]
+    n_run: int
+    n_skipped: int
+    n_ok: int
+    n_failed: int
+    wall_time_s: float
+
+    @property
+    def results_csv(self) -> Path:
+        return self.out / "results.csv"
+
+
+def run_sweep(sweep: Sweep | str | Path, jobs: int = 1, scheduler: str | None = None, out: str | Path | None = None,
+              progress: bool = True) -> SweepResult:
+    """Run every unfinished point of a sweep; finished points (summary.json present) are skipped.
+
+    ``jobs`` > 1 runs points in parallel with joblib (loky processes); ``scheduler`` (an address such
+    as ``tcp://127.0.0.1:8786``) submits them to a dask.distributed cluster instead.  ``results.csv``
+    is rewritten atomically after every completion and at the end.
+    """
+    sw = load_sweep(sweep) if isinstance(sweep, (str, Path)) else sweep
+    if out is not None:
+        sw.out = Path(out)
+    if sw.out is None:
+        raise ConfigError("no output folder: give out= (or 'out' in the sweep file)")
+    if not isinstance(jobs, int) or jobs < 1:
+        raise ConfigError(f"jobs = {jobs!r} must be an integer >= 1")
+    outd = Path(sw.out)
+    (outd / "points").mkdir(parents=True, exist_ok=True)
+    rundir.write_json_atomic(outd / "sweep.json", sw.to_dict())
+    t0 = time.perf_counter()
+    rows = {p.hash: point_row(sw, p, outd) for p in sw.points}
+    todo = [p for p in sw.points if rows[p.hash]["status"] != "ok"]
+    n_skip = len(sw.points) - len(todo)
+    csv_path = outd / "results.csv"
+
+    def flush():
+        write_results([rows[p.hash] for p in sw.points], csv_path, sw.varied)
+
+    flush()
+    by_hash = {p.hash: p for p in todo}
+    tasks = [(sw.kind, p.config.to_toml(), str(p.run_dir(outd)), p.hash) for p in todo]
+    n_ok = n_fail = 0
+    bar = None
+    if progress and todo:
+        from tqdm import tqdm
+        bar = tqdm(total=len(todo), unit="point", desc=f"sweep ({n_skip} done before)", dynamic_ncols=True)
+
+    def done(h: str, rec: dict):
+        nonlocal n_ok, n_fail
+        rows[h] = point_row(sw, by_hash[h], outd)
+        if rec.get("status") == "failed" and rows[h]["status"] != "failed":  # e.g. failed.json unwritable
+            rows[h].update(status="failed", error=rec.get("error", ""))
+        if rows[h]["status"] == "ok":
+            n_ok += 1
+        else:
+            n_fail += 1
+        flush()
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(ok=n_ok, failed=n_fail)
+
+    try:
+        if not tasks:
+            pass
+        elif scheduler:
+            from dask.distributed import Client, as_completed
+            with Client(scheduler) as client:
+                futs = {}
+                for kind, text, rd, h in tasks:
+                    futs[client.submit(run_point, kind, text, rd, key=f"frictionfem-point-{h}", pure=False)] = h
+                for fut in as_completed(list(futs)):
+                    try:
+                        rec = fut.result()
+                    except Exception as e:  # noqa: BLE001 -- worker died etc.
+                        rec = {"status": "failed", "error": f"{type(e).__name__}: {e}"}
+                        _mark_failed(Path(dict((t[3], t[2]) for t in tasks)[futs[fut]]), rec["error"])
+                    done(futs[fut], rec)
+        elif jobs == 1 or len(tasks) == 1:
+            for kind, text, rd, h in tasks:
+                done(h, run_point(kind, text, rd))
+        else:
+            from joblib import Parallel, delayed
+
+            def one(kind, text, rd, h):
+                return h, run_point(kind, text, rd)
+            par = Parallel(n_jobs=min(jobs, len(tasks)), return_as="generator_unordered")
+            for h, rec in par(delayed(one)(*t) for t in tasks):
+                done(h, rec)
+    finally:
+        if bar is not None:
+            bar.close()
+        flush()
+    final = [rows[p.hash] for p in sw.points]
+    return SweepResult(out=outd, rows=final, n_run=len(tasks), n_skipped=n_skip,
+                       n_ok=sum(r["status"] == "ok" for r in final), n_failed=sum(r["status"] == "failed" for r in final),
+                       wall_time_s=time.perf_counter() - t0)
+
+
+def _mark_failed(rd: Path, err: str) -> None:
+    try:
+        rd.mkdir(parents=True, exist_ok=True)
+        rundir.write_json_atomic(rd / "failed.json", {"error": err, "traceback": ""})
+    except Exception:  # noqa: BLE001
+        pass
