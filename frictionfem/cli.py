@@ -12,7 +12,7 @@ Commands
     fit the exponent of y − y₀ ∝ x^a per group with a bootstrap CI; fit.json and a plot.
 ``frictionfem gw CONFIG [--set ...] [--out DIR]``
     Greenwood–Williamson totals (d, W, A_r, F, μ) and log–log plots.
-``frictionfem keys``
+``frictionfem keys [--model block|oned|gw]``
     print every configuration key with its type, default, allowed range and meaning.
 ``frictionfem check CONFIG [--set ...]``
     validate a configuration and print the resolved TOML, without running anything.
@@ -96,9 +96,26 @@ app.command("gw", help="Greenwood-Williamson multi-asperity totals A_r, W, F, mu
 
 
 @app.command()
-def keys():
+def keys(model: str = typer.Option("block", "--model", help="block | oned | gw")):
     """Print every configuration key: type, default, allowed range, meaning (Markdown)."""
-    typer.echo(KEYS_HEADER + describe())
+    if model == "block":
+        typer.echo(KEYS_HEADER + describe())
+    elif model == "oned":
+        from .oned.config import describe as describe_oned
+        typer.echo(KEYS_HEADER.replace("frictionfem keys > docs/config_keys.md",
+                                       "frictionfem keys --model oned > docs/config_keys_oned.md")
+                   + describe_oned())
+    elif model == "gw":
+        from .asperity.config import describe as describe_gw
+        typer.echo(KEYS_HEADER.replace("frictionfem keys > docs/config_keys.md",
+                                       "frictionfem keys --model gw > docs/config_keys_gw.md")
+                   .replace("Units: lengths in H, stresses in E, velocities in sqrt(E/rho), times in H*sqrt(rho/E).",
+                            "Units: any consistent set (heights and radii in one length unit, E* and the "
+                            "shear strength in one stress unit).")
+                   + describe_gw())
+    else:
+        typer.secho(f"error: --model must be one of block, oned, gw; got {model!r}", fg=typer.colors.RED, err=True)
+        raise typer.Exit(code=2)
 
 
 @app.command()

@@ -97,12 +97,14 @@ def test_keys_documents_every_key():
         assert key in res.output
 
 
-def test_config_key_docs_are_current():
-    """docs/config_keys.md documents every key exactly as `frictionfem keys` prints it."""
+@pytest.mark.parametrize("model, doc", [("block", "config_keys.md"), ("oned", "config_keys_oned.md"),
+                                        ("gw", "config_keys_gw.md")])
+def test_config_key_docs_are_current(model, doc):
+    """docs/config_keys*.md document every key exactly as `frictionfem keys --model` prints it."""
     from pathlib import Path
 
-    text = (Path(__file__).resolve().parents[1] / "docs" / "config_keys.md").read_text()
-    res = runner.invoke(app, ["keys"])
+    text = (Path(__file__).resolve().parents[1] / "docs" / doc).read_text()
+    res = runner.invoke(app, ["keys", "--model", model])
     assert res.exit_code == 0
     assert text == res.output
 
