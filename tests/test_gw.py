@@ -74,7 +74,8 @@ def test_gaussian_A_over_W_nearly_constant_for_h_2_to_4():
     t = jn.totals(h, surf, law)
     r = t["A"] / t["W"]
     assert np.all(np.diff(r) > 0)
-    assert 1.0 < r[-1] / r[0] < math.sqrt(4.0 / 2.0)
+    growth = r[-1] / r[0]
+    assert growth > 1.0 and growth < math.sqrt(4.0 / 2.0)
     assert t["W"][0] / t["W"][-1] > 100.0
 
 

@@ -11,15 +11,17 @@ from __future__ import annotations
 import math
 import time
 from pathlib import Path
-from typing import List, Optional
 
 import numpy as np
 import typer
 
+from ..cli_options import ForceOpt, OutOpt, QuietOpt, SetOpt, config_arg
+
 from ..config import ConfigError
 
-SET_HELP = "Override a config key, e.g. --set surface.sigma1=0.02 (repeatable; values are TOML)."
 
+
+GWConfigArg = config_arg("models/gw_commensurate.toml")
 
 def law_from_config(cfg):
     from .junction import hertz_law
@@ -143,11 +145,11 @@ def run_gw(cfg, out: Path, force: bool = False) -> dict:
 
 
 def gw_command(
-    config: Path = typer.Argument(..., help="TOML model file, e.g. models/gw_commensurate.toml"),
-    set_: Optional[List[str]] = typer.Option(None, "--set", help=SET_HELP),
-    out: Optional[Path] = typer.Option(None, "--out", help="Run folder (default: output.dir, else runs/<config name>)."),
-    force: bool = typer.Option(False, "--force", help="Replace the contents of an existing run folder."),
-    quiet: bool = typer.Option(False, "--quiet", help="Less output."),
+    config: GWConfigArg,
+    set_: SetOpt = None,
+    out: OutOpt = None,
+    force: ForceOpt = False,
+    quiet: QuietOpt = False,
 ):
     """Greenwood–Williamson multi-asperity contact: A_r, W, F, mu against separation; writes a run folder."""
     from ..io.rundir import RunDirExists

@@ -17,11 +17,11 @@ from __future__ import annotations
 import math
 import time
 import warnings
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from ..result import Result
 from .observables import Observer
 from .operators import build_operators, stresses
 from .steppers import ExplicitStepper, ImplicitStepper, Loading
@@ -29,18 +29,6 @@ from .steppers import ExplicitStepper, ImplicitStepper, Loading
 
 class WaveWarning(UserWarning):
     """The start-up stress wave is not small against the frictional strength."""
-
-
-@dataclass
-class Result:
-    """Everything a run produced (the run folder holds the same)."""
-
-    config: object
-    summary: dict
-    history: dict
-    interface: dict
-    run_dir: Path | None = None
-    timing: dict = field(default_factory=dict)
 
 
 def wave_ratio(cfg) -> float:

@@ -10,15 +10,17 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import List, Optional
 
 import numpy as np
 import typer
 
+from ..cli_options import ForceOpt, OutOpt, QuietOpt, SetOpt, config_arg
+
 from ..config import ConfigError
 
-SET_HELP = "Override a config key, e.g. --set loading.P_ext=0.004 (repeatable; values are TOML)."
 
+
+OnedConfigArg = config_arg("models/oned_otsuki2013.toml")
 
 def run_oned(cfg, out: Path, force: bool = False, progress: bool = False):
     """Simulate a validated 1D config, add the theory, write the run folder; returns the Result."""
@@ -66,11 +68,11 @@ def _plots(res, run_dir: Path) -> None:
 
 
 def oned_command(
-    config: Path = typer.Argument(..., help="TOML model file, e.g. models/oned_otsuki2013.toml"),
-    set_: Optional[List[str]] = typer.Option(None, "--set", help=SET_HELP),
-    out: Optional[Path] = typer.Option(None, "--out", help="Run folder (default: output.dir, else runs/<config name>)."),
-    force: bool = typer.Option(False, "--force", help="Replace the contents of an existing run folder."),
-    quiet: bool = typer.Option(False, "--quiet", help="Less output."),
+    config: OnedConfigArg,
+    set_: SetOpt = None,
+    out: OutOpt = None,
+    force: ForceOpt = False,
+    quiet: QuietOpt = False,
 ):
     """Run the 1D viscoelastic sheet with local friction and write a run folder."""
     from ..io.rundir import RunDirExists

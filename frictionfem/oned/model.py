@@ -28,6 +28,7 @@ from ..fronts import front_extent as _front
 from ..fronts import two_line_fit
 from ..loading import ramp_displacement
 from ..friction import dmu, local_slip_speed, mu
+from ..result import Result
 from .theory import sheet_modulus, sheet_viscosity
 
 __all__ = ["simulate", "Result", "Sheet", "rod_displacement"]
@@ -40,15 +41,6 @@ class TensileContact(RuntimeError):
 def rod_displacement(t: float, V: float, ramp: float) -> float:
     """U(t): velocity ramped smoothly (smoothstep) from 0 to V over ``ramp`` (as the block)."""
     return ramp_displacement(t, V, ramp)
-
-
-@dataclass
-class Result:
-    config: object
-    summary: dict
-    history: dict
-    interface: dict
-    run_dir: object = None
 
 
 class Sheet:
