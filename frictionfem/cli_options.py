@@ -19,3 +19,25 @@ QuietOpt = Annotated[bool, typer.Option("--quiet", help="No progress bar, less o
 def config_arg(example: str):
     """The positional CONFIG argument, with an example model file in its help."""
     return Annotated[Path, typer.Argument(help=f"TOML model file, e.g. {example}")]
+
+
+def fail(message: str, code: int = 2):
+    """Print an error in red on stderr and exit with ``code`` (2: bad input)."""
+    typer.secho(message, fg=typer.colors.RED, err=True)
+    raise typer.Exit(code=code)
+
+
+def load_or_exit(loader, config: Path, sets):
+    """Load and validate a config with ``loader(path, sets)``; a refusal exits with code 2."""
+    from .config import ConfigError
+    try:
+        return loader(Path(config), list(sets or []))
+    except ConfigError as e:
+        fail(f"error: {e}")
+
+
+def run_folder(cfg, config: Path, out):
+    """``--out``, else ``output.dir``, else ``runs/<config name>``."""
+    if out is not None:
+        return Path(out)
+    return Path(cfg.output.dir) if cfg.output.dir else Path("runs") / Path(config).stem

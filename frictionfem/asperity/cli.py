@@ -15,9 +15,8 @@ from pathlib import Path
 import numpy as np
 import typer
 
-from ..cli_options import ForceOpt, OutOpt, QuietOpt, SetOpt, config_arg
+from ..cli_options import ForceOpt, OutOpt, QuietOpt, SetOpt, config_arg, load_or_exit, run_folder
 
-from ..config import ConfigError
 
 
 
@@ -155,14 +154,8 @@ def gw_command(
     from ..io.rundir import RunDirExists
     from .config import load_config
 
-    config = Path(config)
-    try:
-        cfg = load_config(config, list(set_ or []))
-    except ConfigError as e:
-        typer.secho(f"error: {e}", fg=typer.colors.RED, err=True)
-        raise typer.Exit(code=2)
-    if out is None:
-        out = Path(cfg.output.dir) if cfg.output.dir else Path("runs") / config.stem
+    cfg = load_or_exit(load_config, config, set_)
+    out = run_folder(cfg, config, out)
     try:
         s = run_gw(cfg, Path(out), force=force)
     except RunDirExists as e:
