@@ -84,6 +84,24 @@ def test_contact_solve_lift_off():
     assert bil.N[1] < 0          # bilateral: the tension the caller must report
 
 
+def test_lifted_sliding_node_lands_sliding():
+    """A lifted node that moves tangentially and would penetrate must land *sliding*: with a
+    tangential-normal coupling S_xz, landing it stuck (v = 0) would pull it off again (N < 0),
+    a lift/land cycle without a consistent state.  The one consistent state is contact with
+    slip, f = -mu(|v|) N sign(v), N > 0 (this cycle stopped the H/40 sweep at P = 0.03)."""
+    S = np.array([[100.0, 10.0], [10.0, 100.0]])
+    V_tr = np.array([1e-2, -5e-5])            # sliding at 1e-2, penetrating if left free
+    stuck_N = (S @ (np.array([0.0, 0.0]) - V_tr))[1]
+    assert stuck_N < 0                        # the premise: stuck contact would be tensile
+    sol = solve_contact_interface(V_tr, np.zeros(1), S, np.array([1e-2]), np.array([2], np.int8),
+                                  "hyperbolic", **P)
+    assert sol.contact[0] and sol.state[0] == 1
+    assert sol.N[0] > 0 and sol.v[0] > 0 and abs(sol.vz[0]) < 1e-15
+    assert sol.f[0] == pytest.approx(-mu(sol.v[0], "hyperbolic", **P) * sol.N[0], rel=1e-9)
+    F = np.concatenate([sol.f, sol.N])
+    assert np.allclose(S @ (np.concatenate([sol.v, sol.vz]) - V_tr), F, atol=1e-13)
+
+
 @pytest.mark.parametrize("band_fraction", [0.1, 0.0])
 def test_spd_factorisation_solves(band_fraction):
     """Banded Cholesky (narrow band) and the sparse-LU fallback both solve A x = b."""

@@ -67,7 +67,7 @@ def solve_contact_interface(V_tr, vz_target, S, v0, state0, law, mu_S, mu_K, v_c
     solves a system the size of the slipping zone (none at all while the base is stuck);
     the active sets are updated as in a return mapping: stuck nodes over μ_S N slip against
     their force, slipping nodes whose velocity reverses stick, contact nodes with N < 0 lift
-    (unilateral), lifted nodes whose gap would close land.  ``v0`` is the warm start
+    (unilateral), lifted nodes whose gap would close land (sliding the way they move).  ``v0`` is the warm start
     (previous slip velocities), ``state0`` the previous states (2 = lifted).
     """
     law_id = LAW_IDS[law]
@@ -269,8 +269,10 @@ def _solve(V_tr, vz_target, S, v0, state0, law, mu_S, mu_K, v_c, unilateral, tol
                 c[i] = False
                 s[i] = 0
             elif land[i]:
+                # a node lands sliding the way it moves (landing it stuck would impose v = 0
+                # at once, whose tangential impulse can pull it off again: a lift/land cycle)
                 c[i] = True
-                s[i] = 0
+                s[i] = 1 if V[i] > 0.0 else (-1 if V[i] < 0.0 else 0)
             if over[i]:
                 s[i] = -1 if F[i] > 0 else 1
                 V[i] = 0.0
