@@ -562,6 +562,9 @@ class Solver(_Section):
         Implicit theta-method parameter, ``0.5 <= theta <= 1``.
     dt_max, dt_min : float
         Bounds of the adaptive step, ``0 < dt_min < dt_max``.
+    adaptive : bool
+        Implicit integrator: adapt the step; ``false`` runs at the constant step ``dt_max``
+        (no rejections; a plain reference for the adaptive default).
     rtol : float
         Adaptive step tolerance, ``0 < rtol < 1``.
     friction_tol : float
@@ -585,6 +588,9 @@ class Solver(_Section):
     theta: float = _float(0.75, "theta-method parameter (implicit; 0.5 = trapezoidal, 1 = backward Euler)", ge=0.5, le=1.0)
     dt_max: float = _float(2.0, "largest time step", gt=0.0)
     dt_min: float = _float(1e-6, "smallest time step", gt=0.0, allowed="0 < dt_min < solver.dt_max")
+    adaptive: bool = _bool(
+        True, "implicit: adapt the step (false = every step is solver.dt_max, no step control: a reference run)"
+    )
     rtol: float = _float(5e-4, "adaptive step tolerance (F_T/F_N may change by rtol·mu_S per step)", gt=0.0, lt=1.0)
     friction_tol: float = _float(1e-10, "stick/slip solve tolerance", gt=0.0, lt=1e-2)
     max_iter: int = _int(100, "maximum stick/slip iterations per step", ge=1, le=10000)
@@ -617,6 +623,8 @@ class Output(_Section):
         Write VTK snapshots.
     vtk_interval : float
         Time between VTK snapshots, ``> 0``.
+    vtk_compression : {"zlib", "none"}
+        Compression of the snapshot data.
     plots : bool
         Produce plots.
     xt_every : int
@@ -630,6 +638,10 @@ class Output(_Section):
     dir: str = _str("", "output directory (empty = chosen by the caller)", pathlike=True)
     vtk: bool = _bool(True, "write VTK snapshots")
     vtk_interval: float = _float(10.0, "time between VTK snapshots", gt=0.0)
+    vtk_compression: str = _str(
+        "zlib", "compression of the VTK snapshots: 'zlib' (smaller files) or 'none' (about 7x faster to write)",
+        choices=("zlib", "none"),
+    )
     plots: bool = _bool(True, "produce plots")
     history_every: int = _int(1, "record every n-th step in the history", ge=1)
     xt_every: int = _int(

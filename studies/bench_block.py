@@ -1,26 +1,38 @@
-"""Benchmark of the block solver: implicit adaptive against the explicit baseline.
+"""Benchmarks of the block solver, each measured in this one process (timings on a shared
+machine are noisy: only ratios measured side by side mean much).
 
-Run:  python studies/bench_block.py [--quick]
+Run:  python studies/bench_block.py [--quick] [--only ref,a,b,c,d]
 
-In one process (timings on a shared machine are noisy, so only ratios measured side by side
-mean much):
+ref  the reference model (``models/otsuki2013_2d.toml``: L/H = 4, H/40, 3 stick-slip cycles)
+     with the default implicit integrator: wall time and steps (target ≤ 20 s).
+a    implicit default against the explicit central-difference baseline at equal μ_M (±1 %)
+     on a case the explicit run can finish (L/H = 1, H/20, to the first bulk slip): wall
+     times, steps and the speed ratio (target ≥ 300×).
+b    cost per stick-slip cycle against the number of degrees of freedom, element sizes H/10,
+     H/20, H/40, H/80 at L/H = 4 (two bulk slips each; the cost of the second cycle, from the
+     end of the first slip to the end of the second), with the fitted exponent
+     (target ≤ 1.2).
+c    per-step cost of the reference run in units of one back-substitution of the factorised
+     matrix, measured here (target ≤ 3; the floor of the scheme is 2: trial velocities and
+     final field).
+d    peak memory (resident set) of a run at L/H = 16, H/40 to its first bulk slip, in a
+     fresh process (target < 2 GB).
 
-1. the reference model (``models/otsuki2013_2d.toml``: L/H = 4, H/40, 3 stick-slip cycles)
-   with the default implicit integrator — wall time and step count (target ≤ 60 s);
-2. the explicit central-difference baseline and the implicit integrator on a case the
-   explicit run can finish (L/H = 1, H/20, to the first bulk slip) — wall times, step counts,
-   μ_M_first of both (they must agree within 1 % for the ratio to mean anything) and the
-   speed ratio (target ≥ 100×).
-
-``--quick`` runs the reference model to its first bulk slip only, on H/20.
+``--quick`` shrinks every case (CI): the reference on H/20 to its first slip, a on H/10,
+b over H/5, H/10, d at L/H = 8, H/5.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import math
+import subprocess
 import sys
 import time
 from pathlib import Path
+
+import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -35,38 +47,156 @@ def timed(sets):
     cfg = load_config(MODEL, QUIET + sets)
     t0 = time.perf_counter()
     res = simulate(cfg)
-    return time.perf_counter() - t0, res.summary
+    return time.perf_counter() - t0, res
+
+
+def backsub_seconds(sets, repeat: int = 30) -> float:
+    """Best-of-5 time of one back-substitution with the factorised A of the largest step."""
+    from frictionfem.block.operators import build_operators
+    from frictionfem.block.steppers import ImplicitStepper, Loading
+    cfg = load_config(MODEL, QUIET + sets)
+    ops = build_operators(cfg)
+    st = ImplicitStepper(ops, cfg, Loading(cfg.loading.P_ext, cfg.loading.V, cfg.loading.preload_time,
+                                           cfg.loading.ramp_time))
+    lu = st.level(0)["lu"]
+    b = np.random.default_rng(0).normal(size=st.F.size)
+    lu.solve(b)
+    best = math.inf
+    for _ in range(5):
+        t0 = time.perf_counter()
+        for _ in range(repeat):
+            lu.solve(b)
+        best = min(best, (time.perf_counter() - t0) / repeat)
+    return best
+
+
+def bench_ref(quick):
+    sets = ["mesh.element_size=0.05", "loading.n_slip_events=1"] if quick else []
+    print("ref. reference model, implicit" + (" (quick: H/20, first bulk slip)" if quick else " (H/40, 3 cycles)"))
+    w, r = timed(sets)
+    s = r.summary
+    print(f"   wall {w:8.1f} s   steps {s['n_steps']:7d}   mu_M {['%.4f' % m for m in s['mu_M']]}")
+    print(f"   steps by phase {s['steps_by_phase']}   rejected {s['rejected_steps']}")
+    print(f"   timing {dict((k, round(v, 2)) for k, v in s['timing_s'].items())}")
+    return sets, w, s
+
+
+def bench_a(quick):
+    small = ["geometry.L=1", "mesh.element_size=" + ("0.1" if quick else "0.05"), "loading.n_slip_events=1"]
+    print("a. explicit baseline against implicit, L/H = 1" + (", H/10" if quick else ", H/20")
+          + ", to the first bulk slip")
+    # compile the explicit kernel first (numba), so that its time is not counted
+    timed(["geometry.L=0.5", "mesh.element_size=0.125", "solver.integrator=explicit", "loading.preload_time=0.05",
+           "loading.U_max=1e-9", "loading.wave_check=off"])
+    we, re_ = timed(small + ["solver.integrator=explicit"])
+    wi, ri = timed(small)
+    se, si = re_.summary, ri.summary
+    dmu = abs(si["mu_M_first"] - se["mu_M_first"]) / se["mu_M_first"]
+    print(f"   explicit: wall {we:8.2f} s   steps {se['n_substeps']:9d} (dt = {se['dt']:.3g})   "
+          f"mu_M_first {se['mu_M_first']:.5f}")
+    print(f"   implicit: wall {wi:8.2f} s   steps {si['n_steps']:9d}                   mu_M_first {si['mu_M_first']:.5f}")
+    print(f"   mu_M difference {100 * dmu:.2f} %   speed ratio explicit/implicit = {we / wi:.1f}x"
+          + ("" if dmu <= 0.01 else "   (WARNING: mu_M differ by more than 1 %: the ratio is not at equal accuracy)"))
+    return we / wi
+
+
+def second_cycle(res):
+    """(wall seconds, steps) of the second stick-slip cycle: from the end of bulk slip 1 to
+    the end of bulk slip 2, read from the history's wall-clock column (None without it)."""
+    h = res.history
+    ev = res.summary["events"]
+    if len(ev) < 2 or not (ev[1]["end_t"] == ev[1]["end_t"]):
+        return None
+    i0 = int(np.searchsorted(h["t"], ev[0]["end_t"]))
+    i1 = int(np.searchsorted(h["t"], ev[1]["end_t"]))
+    return float(h["wall"][i1] - h["wall"][i0]), int(h["step"][i1] - h["step"][i0])
+
+
+def bench_b(quick):
+    sizes = [0.2, 0.1] if quick else [0.1, 0.05, 0.025, 0.0125]
+    print("b. cost per stick-slip cycle against DOFs, L/H = 4 (second cycle)")
+    nd, cost = [], []
+    for h in sizes:
+        w, r = timed([f"mesh.element_size={h}", "loading.n_slip_events=2"])
+        c = second_cycle(r)
+        s = r.summary
+        if c is None:
+            print(f"   H/{1 / h:.0f}: ndof {s['ndof']:7d}   no second cycle (stop: {s['stop_reason']})")
+            continue
+        sec, nsteps = c
+        nd.append(s["ndof"])
+        cost.append(sec)
+        print(f"   H/{1 / h:.0f}: ndof {s['ndof']:7d}   cycle {sec:8.2f} s   steps/cycle {nsteps:6d}   "
+              f"{1e3 * sec / nsteps:.3f} ms/step   run wall {w:.1f} s   mu_M {['%.4f' % m for m in s['mu_M']]}")
+    if len(nd) >= 2:
+        a = np.polyfit(np.log(nd), np.log(cost), 1)[0]
+        print(f"   cost per cycle ∝ DOF^{a:.2f}" + (
+            f"   (local exponents {[round(float(x), 2) for x in np.diff(np.log(cost)) / np.diff(np.log(nd))]})"
+            if len(nd) > 2 else ""))
+        return a
+    return None
+
+
+def bench_c(sets, s):
+    tb = backsub_seconds(sets)
+    tm = s["timing_s"]
+    per = tm["step_total"] / s["n_steps"]
+    withobs = (tm["step_total"] + tm["observables"]) / s["n_steps"]
+    print("c. per-step cost of the reference run in back-substitutions")
+    print(f"   one back-substitution {1e3 * tb:.3f} ms   step (incl. rejected) {1e3 * per:.3f} ms = {per / tb:.2f}x"
+          f"   with observables {withobs / tb:.2f}x   (floor 2x)")
+    return per / tb
+
+
+MEM_CHILD = r"""
+import json, resource, sys, time
+from frictionfem import load_config, simulate
+cfg = load_config(sys.argv[1], sys.argv[2:])
+t0 = time.perf_counter()
+r = simulate(cfg)
+print(json.dumps({"rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, "wall": time.perf_counter() - t0,
+                  "ndof": r.summary["ndof"], "steps": r.summary["n_steps"], "mu_M": r.summary["mu_M"],
+                  "stop": r.summary["stop_reason"]}))
+"""
+
+
+def bench_d(quick):
+    sets = ["geometry.L=8", "mesh.element_size=0.2"] if quick else ["geometry.L=16"]
+    sets = sets + ["loading.n_slip_events=1"]
+    print("d. peak memory, " + ("L/H = 8, H/5" if quick else "L/H = 16, H/40") + ", to the first bulk slip")
+    out = subprocess.run([sys.executable, "-c", MEM_CHILD, str(MODEL)] + QUIET + sets, capture_output=True,
+                         text=True, cwd=ROOT)
+    if out.returncode != 0:
+        print("   FAILED:", out.stderr[-2000:])
+        return None
+    d = json.loads(out.stdout.strip().splitlines()[-1])
+    print(f"   peak RSS {d['rss_mb']:.0f} MB   ndof {d['ndof']}   steps {d['steps']}   wall {d['wall']:.1f} s   "
+          f"mu_M {['%.4f' % m for m in d['mu_M']]}   stop {d['stop']}")
+    return d["rss_mb"]
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="small cases only (CI)")
+    ap.add_argument("--only", default="ref,a,b,c,d", help="comma-separated subset of ref,a,b,c,d")
     args = ap.parse_args(argv)
-
-    if args.quick:
-        ref_sets = ["mesh.element_size=0.05", "loading.n_slip_events=1"]
-        small = ["geometry.L=1", "mesh.element_size=0.1", "loading.n_slip_events=1"]
-    else:
-        ref_sets = []
-        small = ["geometry.L=1", "mesh.element_size=0.05", "loading.n_slip_events=1"]
-
-    print("1. reference model, implicit" + (" (quick: H/20, first bulk slip)" if args.quick else " (H/40, 3 cycles)"))
-    w, s = timed(ref_sets)
-    print(f"   wall {w:8.1f} s   steps {s['n_steps']:7d}   mu_M {['%.4f' % m for m in s['mu_M']]}"
-          f"   timing {dict((k, round(v, 1)) for k, v in s['timing_s'].items())}")
-
-    print("2. explicit baseline against implicit, L/H = 1" + (", H/10" if args.quick else ", H/20")
-          + ", to the first bulk slip")
-    # compile the explicit kernel first (numba), so that its time is not counted
-    timed(["geometry.L=0.5", "mesh.element_size=0.125", "solver.integrator=explicit", "loading.preload_time=0.05",
-           "loading.U_max=1e-9", "loading.wave_check=off"])
-    we, se = timed(small + ["solver.integrator=explicit"])
-    wi, si = timed(small)
-    dmu = abs(si["mu_M_first"] - se["mu_M_first"]) / se["mu_M_first"]
-    print(f"   explicit: wall {we:8.1f} s   steps {se['n_substeps']:9d} (dt = {se['dt']:.3g})   mu_M_first {se['mu_M_first']:.5f}")
-    print(f"   implicit: wall {wi:8.1f} s   steps {si['n_steps']:9d}                   mu_M_first {si['mu_M_first']:.5f}")
-    print(f"   mu_M difference {100 * dmu:.2f} %   speed ratio explicit/implicit = {we / wi:.1f}x"
-          + ("" if dmu <= 0.01 else "   (WARNING: mu_M differ by more than 1 %: the ratio is not at equal accuracy)"))
+    which = set(args.only.split(","))
+    bad = which - {"ref", "a", "b", "c", "d"}
+    if bad:
+        ap.error(f"--only: unknown part(s) {sorted(bad)}; allowed: ref, a, b, c, d")
+    out = {}
+    if "ref" in which or "c" in which:
+        sets, w, s = bench_ref(args.quick)
+        out["ref_wall"] = w
+        if "c" in which:
+            out["c_step_over_backsub"] = bench_c(sets, s)
+    if "a" in which:
+        out["a_ratio"] = bench_a(args.quick)
+    if "b" in which:
+        out["b_exponent"] = bench_b(args.quick)
+    if "d" in which:
+        out["d_rss_mb"] = bench_d(args.quick)
+    return out
 
 
 if __name__ == "__main__":

@@ -212,3 +212,18 @@ def test_startup_wave_refused_when_asked():
     cfg = cfg_of("loading.ramp_time=0", "loading.P_ext=1e-4", "loading.V=1e-3", "loading.wave_check=error")
     with pytest.raises(ConfigError, match="loading.ramp_time"):
         simulate(cfg)
+
+
+def test_adaptive_stepping_matches_a_plain_fixed_step_run():
+    """The adaptive default (step ladder, step control, reused factorisations) against a plain
+    implicit run at a constant small step (solver.adaptive = false, Δt = 0.02, about six times
+    more steps; Δt = 0.01 and 0.005 give the same μ_M to 1e-6): μ_M and both ℓ_c measures of
+    the first slip agree within 1 %."""
+    base = ["geometry.L=2", "mesh.element_size=0.1", "loading.n_slip_events=1"]
+    fast = simulate(cfg_of(*base)).summary
+    plain = simulate(cfg_of(*base, "solver.adaptive=false", "solver.dt_max=0.02")).summary
+    assert plain["n_steps"] > 4 * fast["n_steps"]
+    assert plain["rejected_steps"] == {"interface": 0, "ratio": 0, "velocity": 0, "switch": 0}
+    assert fast["mu_M_first"] == pytest.approx(plain["mu_M_first"], rel=0.01)
+    assert fast["ell_c"][0] == pytest.approx(plain["ell_c"][0], rel=0.01)
+    assert fast["ell_c_two_line"][0] == pytest.approx(plain["ell_c_two_line"][0], rel=0.01)

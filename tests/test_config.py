@@ -56,6 +56,7 @@ EXPECTED_DEFAULTS = {
         "theta": 0.75,
         "dt_max": 2.0,
         "dt_min": 1e-6,
+        "adaptive": True,
         "rtol": 5e-4,
         "friction_tol": 1e-10,
         "max_iter": 100,
@@ -63,7 +64,8 @@ EXPECTED_DEFAULTS = {
         "cfl": 0.5,
         "max_steps": 5_000_000,
     },
-    "output": {"dir": "", "vtk": True, "vtk_interval": 10.0, "plots": True, "history_every": 1, "xt_every": 1},
+    "output": {"dir": "", "vtk": True, "vtk_interval": 10.0, "vtk_compression": "zlib", "plots": True,
+               "history_every": 1, "xt_every": 1},
 }
 
 
@@ -594,11 +596,13 @@ _PLAUSIBLE = {
         "cfl": _fl(0, 1, exclude_min=True),
         "blas_threads": st.integers(1, 4),
         "max_steps": st.integers(1, 10**9),
+        "adaptive": st.booleans(),
     },
     "output": {
         "dir": st.text(max_size=8),
         "vtk": st.booleans(),
         "vtk_interval": _fl(1e-3, 100),
+        "vtk_compression": st.sampled_from(["zlib", "none"]),
         "plots": st.booleans(),
         "history_every": st.integers(1, 100),
         "xt_every": st.integers(1, 100),

@@ -284,12 +284,13 @@ def snapshot_data(points, cells, t):
     }
 
 
-def test_pvd_writer_series(tmp_path):
+@pytest.mark.parametrize("compression", ["zlib", None])
+def test_pvd_writer_series(tmp_path, compression):
     import meshio
 
     points, cells = quad_mesh()
     times = [0.0, 0.125, 0.3, 1e-3 + 0.3]
-    w = PVDWriter(tmp_path)
+    w = PVDWriter(tmp_path, compression=compression)
     written = []
     for k, t in enumerate(times):
         pdata, cdata = snapshot_data(points, cells, t)

@@ -42,6 +42,7 @@ energy budget
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -85,7 +86,8 @@ class Observer:
         self.hist: dict[str, list] = {k: [] for k in (
             "step", "t", "dt", "U", "F_T", "F_N", "N_sum", "ratio", "ell", "ell_inst", "n_stuck", "n_lifted",
             "max_slip_rate", "work_in", "elastic", "kinetic", "viscous", "friction", "numerical",
-            "momentum_x", "force_balance", "in_event", "cycle")}
+            "momentum_x", "force_balance", "in_event", "cycle", "wall")}
+        self._wall0 = time.perf_counter()
         self.iface: dict[str, list] = {k: [] for k in ("t", "slip", "slip_rate", "tau", "p", "stuck", "lifted")}
         self.cycles: list[Cycle] = []
         self.events: list[dict] = []
@@ -100,6 +102,9 @@ class Observer:
         self._prev_mom = 0.0
         self._prev_t = 0.0
         self.n_steps = 0
+        # accepted steps by phase: preload (before the push), stuck (nothing slips), creep (slip
+        # at most fast_rate), fast (a faster front), sliding (inside a bulk-slip event)
+        self.steps_by_phase = {"preload": 0, "stuck": 0, "creep": 0, "fast": 0, "sliding": 0}
         self.new_events: list[str] = []   # names of events seen in the last step (for snapshots)
 
     @property
@@ -188,9 +193,19 @@ class Observer:
                 self.slipped[:] = False
                 self.armed = not slipping[0]
                 ell = 0.0
+        if not pushing:
+            phase = "preload"
+        elif self.in_event:
+            phase = "sliding"
+        elif not slipping.any():
+            phase = "stuck"
+        else:
+            phase = "fast" if vmax > self.fast_rate else "creep"
+        self.steps_by_phase[phase] += 1
         if self.n_steps % self.every == 0 or self.new_events:
             u, v = s.u, s.v
-            el = 0.5 * float(u @ (ops.K @ u))
+            Ku = ex.get("Ku")
+            el = 0.5 * float(u @ (Ku if Ku is not None else ops.K @ u))
             ke = 0.5 * float(v @ (ops.m * v))
             h = self.hist
             for k, val in (("step", s.step), ("t", s.t), ("dt", s.dt), ("U", s.U), ("F_T", s.F_T),
@@ -201,7 +216,8 @@ class Observer:
                            ("kinetic", ke), ("viscous", W["viscous"]), ("friction", W["friction"]),
                            ("numerical", W["numerical"]), ("momentum_x", s.momentum_x),
                            ("force_balance", force_res), ("in_event", int(self.in_event)),
-                           ("cycle", max(len(self.cycles) - 1, 0))):
+                           ("cycle", max(len(self.cycles) - 1, 0)),
+                           ("wall", time.perf_counter() - self._wall0)):
                 h[k].append(val)
             self._n_rec += 1
         if (self.n_steps % self.every == 0 and self._n_rec % self.xt_every == 0) or self.new_events:
@@ -259,6 +275,7 @@ class Observer:
             "n_slip_events_ended": self.n_events,
             "F_N": self.F_N,
             "max_force_residual_rel": self.max_force_residual / self.F_N,
+            "steps_by_phase": dict(self.steps_by_phase),
         }
 
     def arrays(self):

@@ -185,14 +185,41 @@ def build_operators(cfg) -> BlockOperators:
     )
 
 
+def cell_gradient_operator(ops: BlockOperators) -> sp.csr_matrix:
+    """Sparse (4·n_cells × ndof) map from a nodal field to the cell means (over the
+    quadrature points) of its gradient, rows ordered [∂x u_x, ∂z u_x, ∂x u_z, ∂z u_z] × cells.
+    Built once per mesh and cached on ``ops``: a snapshot's stresses are then four sparse
+    products instead of an interpolation at every quadrature point."""
+    G = getattr(ops, "_cell_grad", None)
+    if G is not None:
+        return G
+    basis = ops.basis
+    nel = basis.nelems
+    rows, cols, vals = [], [], []
+    cells = np.arange(nel)
+    for i, phi in enumerate(basis.basis):
+        g = phi[0].grad.mean(axis=-1)            # (2, 2, nel): component, derivative, cell
+        dofs = basis.element_dofs[i]
+        for c in range(2):
+            for dd in range(2):
+                rows.append((2 * c + dd) * nel + cells)
+                cols.append(dofs)
+                vals.append(g[c, dd])
+    G = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                      shape=(4 * nel, basis.N))
+    object.__setattr__(ops, "_cell_grad", G)
+    return G
+
+
 def stresses(ops: BlockOperators, u: np.ndarray, v: np.ndarray | None, cfg) -> dict[str, np.ndarray]:
     """Nodal (quadrature points → cell means → node means) stress components σ_xx, σ_zz,
     σ_xz, σ_yy (elastic + viscous; plane strain σ_yy = λ tr ε + λ_v tr ε̇, plane stress 0)
     and the von Mises stress."""
-    basis = ops.basis
+    G = cell_gradient_operator(ops)
+    nel = ops.basis.nelems
     lam, mu = ops.lam, ops.mu
-    uq = basis.interpolate(u)
-    eps = 0.5 * (uq.grad + np.transpose(uq.grad, (1, 0, 2, 3)))
+    gu = (G @ u).reshape(2, 2, nel)
+    eps = 0.5 * (gu + np.transpose(gu, (1, 0, 2)))
     tr = eps[0, 0] + eps[1, 1]
     sxx = 2 * mu * eps[0, 0] + lam * tr
     szz = 2 * mu * eps[1, 1] + lam * tr
@@ -201,15 +228,15 @@ def stresses(ops: BlockOperators, u: np.ndarray, v: np.ndarray | None, cfg) -> d
     syy = lam * tr if cfg.material.plane == "strain" else np.zeros_like(tr)
     if v is not None:
         lam_v, mu_v = viscous_lame(cfg.material.eta1, cfg.material.eta2, cfg.material.viscous_form)
-        vq = basis.interpolate(v)
-        er = 0.5 * (vq.grad + np.transpose(vq.grad, (1, 0, 2, 3)))
+        gv = (G @ v).reshape(2, 2, nel)
+        er = 0.5 * (gv + np.transpose(gv, (1, 0, 2)))
         trr = er[0, 0] + er[1, 1]
         sxx = sxx + 2 * mu_v * er[0, 0] + lam_v * trr
         szz = szz + 2 * mu_v * er[1, 1] + lam_v * trr
         sxz = sxz + 2 * mu_v * er[0, 1]
         if cfg.material.plane == "strain":
             syy = syy + lam_v * trr
-    cell = {k: a.mean(axis=1) for k, a in (("sxx", sxx), ("szz", szz), ("sxz", sxz), ("syy", syy))}
+    cell = {"sxx": sxx, "szz": szz, "sxz": sxz, "syy": syy}
     sx, sz, sy, txz = cell["sxx"], cell["szz"], cell["syy"], cell["sxz"]
     vm = np.sqrt(0.5 * ((sx - sz) ** 2 + (sz - sy) ** 2 + (sy - sx) ** 2) + 3 * txz ** 2)
     cell["von_mises"] = vm

@@ -102,9 +102,11 @@ def simulate(config, out=None, force: bool = False, progress: bool = False) -> R
         rundir.write_text_atomic(run_dir / "config.toml", cfg.to_toml())
         if cfg.output.vtk:
             from ..io.vtk import PVDWriter
-            writer = PVDWriter(run_dir, name="fields")
+            writer = PVDWriter(run_dir, name="fields",
+                               compression=None if cfg.output.vtk_compression == "none" else "zlib")
     wall0 = time.perf_counter()
     ops = build_operators(cfg)
+    t_assembly = time.perf_counter() - wall0
     ld = Loading(cfg.loading.P_ext, cfg.loading.V, cfg.loading.preload_time, cfg.loading.ramp_time)
     if cfg.solver.integrator == "implicit":
         stepper = ImplicitStepper(ops, cfg, ld)
@@ -187,7 +189,7 @@ def simulate(config, out=None, force: bool = False, progress: bool = False) -> R
         summary["dt"] = stepper.dt
         summary["n_substeps"] = stepper.n_substeps
     timing = dict(getattr(stepper, "timing", {}))
-    timing.update({"observables": t_obs, "output": t_out})
+    timing.update({"assembly": t_assembly, "observables": t_obs, "output": t_out})
     summary["timing_s"] = timing
     hist, iface = obs.arrays()
     res = Result(config=cfg, summary=summary, history=hist, interface=iface, run_dir=run_dir, timing=timing)

@@ -44,6 +44,7 @@ is a local scalar problem (:func:`frictionfem.friction.local_slip_speed`, writte
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -156,7 +157,10 @@ class ImplicitStepper:
         # transit time of one element
         cs = math.sqrt(ops.mu / cfg.material.rho)
         self.dt_front = 0.25 * min(ops.L / ops.nx, ops.H / ops.nz) / cs
-        self.timing = {"factorise": 0.0, "condense": 0.0, "solve": 0.0, "interface": 0.0}
+        # seconds: factorisation and condensation per ladder level, back-substitutions, the
+        # base solve, every step() call in total (accepted and rejected) and the rejected ones
+        self.timing = {"factorise": 0.0, "condense": 0.0, "solve": 0.0, "interface": 0.0,
+                       "step_total": 0.0, "rejected": 0.0}
         self.n_factorisations = 0
         self.rejections = {"interface": 0, "ratio": 0, "velocity": 0, "switch": 0}
 
@@ -173,7 +177,6 @@ class ImplicitStepper:
     def level(self, k: int) -> dict:
         if k in self._cache:
             return self._cache[k]
-        import time
         dt = self.dt_max * 2.0 ** (-k)
         aM, aC, cu = self.coefficients(dt)
         ops = self.ops
@@ -182,12 +185,25 @@ class ImplicitStepper:
         lu = factorise_spd(A[self.F][:, self.F])
         t1 = time.perf_counter()
         bl = np.concatenate([self.b_loc, self.bz_loc])
-        E = np.zeros((self.F.size, bl.size))
-        E[bl, np.arange(bl.size)] = 1.0
-        X = lu.solve(E)
+        nbl = bl.size
+        # G2 = Eᵀ A⁻¹ E, the base block of A⁻¹, from back-substitutions of the unit vectors of
+        # the base DOFs; in column blocks, so the transient stays below ~max_dense_bytes·4
+        # even for long blocks (A⁻¹E in full is ndof × 2n_base: 0.5 GB at L/H = 16, H/40)
+        keep = self.F.size * nbl * 8 <= self.max_dense_bytes
+        X = np.zeros((self.F.size, nbl)) if keep else None
+        G2 = np.empty((nbl, nbl))
+        width = max(1, min(nbl, (4 * self.max_dense_bytes) // (8 * self.F.size)))
+        for j0 in range(0, nbl, width):
+            j1 = min(nbl, j0 + width)
+            Eb = np.zeros((self.F.size, j1 - j0))
+            Eb[bl[j0:j1], np.arange(j1 - j0)] = 1.0
+            Xb = lu.solve(Eb)
+            G2[:, j0:j1] = Xb[bl, :]
+            if keep:
+                X[:, j0:j1] = Xb
+            del Eb, Xb
         APF = A[self.P][:, self.F].tocsr()
         APP = A[self.P][:, self.P].tocsr()
-        G2 = X[bl, :]
         G2 = 0.5 * (G2 + G2.T)
         S = np.linalg.inv(G2)
         S = 0.5 * (S + S.T)
@@ -197,17 +213,17 @@ class ImplicitStepper:
         self.n_factorisations += 1
         # keep A⁻¹E (dense) when small: then the trial base velocities are Xᵀb and a step
         # needs a single back-substitution
-        keep = X.nbytes <= self.max_dense_bytes
-        lev = {"dt": dt, "lu": lu, "S": S, "APF": APF, "APP": APP, "X": X if keep else None, "bl": bl,
+        lev = {"dt": dt, "lu": lu, "S": S, "APF": APF, "APP": APP, "X": X, "bl": bl,
                "coef": (aM, aC, cu)}
         self._cache[k] = lev
         return lev
 
     # -- one step --------------------------------------------------------------------
-    def step(self, k, t, u, v, u_prev, v_prev, v0, s0):
+    def step(self, k, t, u, v, u_prev, v_prev, v0, s0, Ku=None, Ku_prev=None):
         """One step of size dt_max·2⁻ᵏ from (u, v); (u_prev, v_prev) is the state one step
-        back (BDF2's history), v0/s0 the warm start of the base solve."""
-        import time
+        back (BDF2's history), v0/s0 the warm start of the base solve; Ku, Ku_prev (optional)
+        are K u and K u_prev, kept from earlier steps so that BDF2 needs no product with K
+        here.  The result carries K u₁ as ``Ku``."""
         ops, th, L = self.ops, self.theta, self.loading
         lev = self.level(k)
         dt = lev["dt"]
@@ -222,7 +238,8 @@ class ImplicitStepper:
         else:
             a1, a2 = -2.0 / dt, 0.5 / dt
             d = -(a1 * u + a2 * u_prev) / aM
-            b = P1 * ops.f_top - m * (a1 * v + a2 * v_prev) - ops.K @ d
+            Kd = -(a1 * Ku + a2 * Ku_prev) / aM if Ku is not None else ops.K @ d
+            b = P1 * ops.f_top - m * (a1 * v + a2 * v_prev) - Kd
         # u₁ = cu v₁ + d: the prescribed displacements fix the prescribed velocities
         vP = np.zeros(self.P.size)
         U1 = L.U(t1)
@@ -263,6 +280,7 @@ class ImplicitStepper:
         if self.unilateral:
             u1[ops.base_z] = np.where(sol.contact, 0.0, np.maximum(u1[ops.base_z], 0.0))
         vb = v1[ops.base_x].copy()
+        Ku1 = ops.K @ u1
         du = u1 - u
         dW_rod = float(R[self.rod_locP] @ du[ops.rod_x])
         # friction (and, when a lifted node lands, the contact impulse) dissipate
@@ -286,7 +304,7 @@ class ImplicitStepper:
         else:
             mom_rate = float(m[xd] @ (aM * v1[xd] + a1 * v[xd] + a2 * v_prev[xd]))
         return dict(t=t1, dt=dt, u=u1, v=v1, U=U1, F_T=F_T, P=P1, f=sol.f, N=sol.N, vb=vb, mom_rate=mom_rate,
-                    s=sol.state, it=sol.iterations, dW_rod=dW_rod, dW_top=dW_top,
+                    s=sol.state, it=sol.iterations, Ku=Ku1, dW_rod=dW_rod, dW_top=dW_top,
                     dD_visc=dD_visc, dD_fric=dD_fric, dD_num=dD_num)
 
     def run(self, t_end=math.inf):
@@ -295,13 +313,15 @@ class ImplicitStepper:
         u = np.zeros(n)
         v = np.zeros(n)
         u_prev, v_prev = u, v
+        Ku = Ku_prev = np.zeros(n)
         nb = ops.base_x.size
         f = np.zeros(nb)
         s = np.zeros(nb, dtype=np.int8)
         t = 0.0
         h_prev = None
         k = 0
-        kmax = max(0, int(math.ceil(math.log2(self.dt_max / self.dt_min))))
+        # the ladder dt_max·2⁻ᵏ, k = 0..kmax; a fixed-step run has the top rung only
+        kmax = max(0, int(math.ceil(math.log2(self.dt_max / self.dt_min)))) if cfg.solver.adaptive else 0
         FN = cfg.loading.P_ext * cfg.geometry.L
         mu_S = cfg.friction.mu_S
         ratio0 = 0.0
@@ -319,17 +339,24 @@ class ImplicitStepper:
                 acc = (v - v_prev) / h_prev if h_prev else np.zeros_like(v)
                 u_hist = u - h * v + (0.5 * h * h) * acc
                 v_hist = v - h * acc
+                Ku_hist = self.ops.K @ u_hist
             else:
-                u_hist, v_hist = u_prev, v_prev
+                u_hist, v_hist, Ku_hist = u_prev, v_prev, Ku_prev
+            tic = time.perf_counter()
             try:
-                r = self.step(k, t, u, v, u_hist, v_hist, vb0, s)
+                r = self.step(k, t, u, v, u_hist, v_hist, vb0, s, Ku, Ku_hist)
             except InterfaceNotConverged:
+                toc = time.perf_counter() - tic
+                self.timing["step_total"] += toc
+                self.timing["rejected"] += toc
                 if k >= kmax:
                     raise
                 self.rejections["interface"] += 1
                 k += 1
                 rejected += 1
                 continue
+            toc = time.perf_counter() - tic
+            self.timing["step_total"] += toc
             ratio1 = r["F_T"] / FN
             dratio = abs(ratio1 - ratio0)
             vmax = max(np.max(np.abs(vb0), initial=0.0), np.max(np.abs(r["vb"]), initial=0.0))
@@ -350,11 +377,13 @@ class ImplicitStepper:
                     self.rejections["ratio"] += 1
                 else:
                     self.rejections["velocity"] += 1
+                self.timing["rejected"] += toc
                 k += 1
                 rejected += 1
                 continue
             step += 1
-            u_prev, v_prev = u, v
+            u_prev, v_prev, Ku_prev = u, v, Ku
+            Ku = r["Ku"]
             h_prev = r["dt"]
             t, u, v, f, s = r["t"], r["u"], r["v"], r["f"], r["s"]
             ratio0, vb0 = ratio1, r["vb"]
@@ -363,7 +392,8 @@ class ImplicitStepper:
                             dW_rod=r["dW_rod"], dW_top=r["dW_top"], dD_visc=r["dD_visc"],
                             dD_fric=r["dD_fric"], dD_num=r["dD_num"],
                             momentum_x=float(ops.m[ops.x_dofs] @ v[ops.x_dofs]),
-                            iterations=r["it"], rejected=rejected, extra={"momentum_rate": r["mom_rate"]})
+                            iterations=r["it"], rejected=rejected,
+                            extra={"momentum_rate": r["mom_rate"], "Ku": Ku})
             rejected = 0
             # grow after a few easy steps in a row
             easy = easy + 1 if (q < 0.5 and nswitch <= self.max_switch // 2) else 0

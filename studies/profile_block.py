@@ -1,0 +1,122 @@
+"""Where the time of a block run goes.
+
+Runs the reference model (``models/otsuki2013_2d.toml``: L/H = 4, H/40, 3 bulk slips) with
+the usual output (VTK snapshots, history, plots) into a temporary folder and prints
+
+* the wall-time split: assembly of the operators, factorisation and base condensation (once
+  per step size of the ladder), back-substitutions, the stick/slip/contact solve on the base,
+  the remaining vector work of the steps, the cost of rejected steps, observables and output;
+* the number of accepted steps per phase (preload, stuck, creeping precursor, fast front,
+  bulk sliding) and the rejected steps by cause;
+* the cost of one back-substitution of the factorised matrix, measured here, and the
+  per-step cost in units of it (the floor of an implicit step is two: trial velocities and
+  the final field).
+
+Usage::
+
+    python studies/profile_block.py                      # the reference model
+    python studies/profile_block.py --set mesh.element_size=0.05     # any override
+    python studies/profile_block.py --quick              # L/H = 2, H/10, 1 slip (CI)
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from frictionfem.config import load_config
+from frictionfem.block.simulate import simulate
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def backsub_cost(cfg, repeat: int = 50) -> float:
+    """Seconds of one back-substitution with the factorised A of the largest step."""
+    from frictionfem.block.operators import build_operators
+    from frictionfem.block.steppers import ImplicitStepper, Loading
+    ops = build_operators(cfg)
+    ld = Loading(cfg.loading.P_ext, cfg.loading.V, cfg.loading.preload_time, cfg.loading.ramp_time)
+    st = ImplicitStepper(ops, cfg, ld)
+    lev = st.level(0)
+    b = np.random.default_rng(0).normal(size=st.F.size)
+    lev["lu"].solve(b)
+    best = np.inf
+    for _ in range(5):
+        t0 = time.perf_counter()
+        for _ in range(repeat):
+            lev["lu"].solve(b)
+        best = min(best, (time.perf_counter() - t0) / repeat)
+    return best
+
+
+def profile(cfg) -> dict:
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        res = simulate(cfg, out=Path(tmp) / "run")
+        wall = time.perf_counter() - t0
+    sm = res.summary
+    tm = dict(sm["timing_s"])
+    return {"wall": wall, "sim_wall": sm["wall_time_s"], "timing": tm, "phases": sm["steps_by_phase"],
+            "rejected": sm.get("rejected_steps", {}), "n_steps": sm["n_steps"], "mu_M": sm["mu_M"],
+            "ndof": sm["ndof"]}
+
+
+def report(p: dict, t_bs: float) -> str:
+    tm = p["timing"]
+    steps = p["n_steps"]
+    vector = tm["step_total"] - tm["solve"] - tm["interface"]
+    rows = [
+        ("assembly (operators)", tm["assembly"]),
+        ("factorisation", tm["factorise"]),
+        ("base condensation (A⁻¹E, S)", tm["condense"]),
+        ("back-substitutions", tm["solve"]),
+        ("stick/slip/contact solve", tm["interface"]),
+        ("other vector work in steps", vector),
+        ("observables", tm["observables"]),
+        ("output (VTK snapshots)", tm["output"]),
+    ]
+    known = sum(v for _, v in rows)
+    rows.append(("rest (loop, plots, files)", p["wall"] - known))
+    lines = [f"ndof = {p['ndof']}, accepted steps = {steps}, mu_M = {[round(m, 4) for m in p['mu_M']]}",
+             f"wall time {p['wall']:.2f} s (simulation {p['sim_wall']:.2f} s)", "",
+             f"{'part':34s} {'s':>8s} {'share':>7s}"]
+    for name, v in rows:
+        lines.append(f"{name:34s} {v:8.2f} {100 * v / p['wall']:6.1f}%")
+    lines.append(f"{'  of which rejected steps':34s} {tm['rejected']:8.2f} {100 * tm['rejected'] / p['wall']:6.1f}%")
+    lines += ["", "accepted steps by phase: " + ", ".join(f"{k} {v}" for k, v in p["phases"].items()),
+              "rejected steps by cause: " + ", ".join(f"{k} {v}" for k, v in p["rejected"].items()), "",
+              f"one back-substitution: {1e3 * t_bs:.3f} ms",
+              f"per accepted step: {1e3 * tm['step_total'] / steps:.3f} ms = "
+              f"{tm['step_total'] / steps / t_bs:.2f} back-substitutions "
+              f"(floor 2; with observables and output "
+              f"{(tm['step_total'] + tm['observables'] + tm['output']) / steps / t_bs:.2f})"]
+    return "\n".join(lines)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--model", default=str(ROOT / "models" / "otsuki2013_2d.toml"))
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    ap.add_argument("--quick", action="store_true", help="L/H = 2, H/10, one bulk slip")
+    ap.add_argument("--json", type=Path, help="also write the numbers to this JSON file")
+    a = ap.parse_args(argv)
+    sets = list(a.set)
+    if a.quick:
+        sets = ["geometry.L=2", "mesh.element_size=0.1", "loading.n_slip_events=1"] + sets
+    cfg = load_config(a.model, sets)
+    p = profile(cfg)
+    t_bs = backsub_cost(cfg)
+    print(report(p, t_bs))
+    if a.json:
+        p["backsub_s"] = t_bs
+        a.json.write_text(json.dumps(p, indent=1))
+    return p
+
+
+if __name__ == "__main__":
+    main()
