@@ -12,7 +12,9 @@ Commands
     fit the exponent of y − y₀ ∝ x^a per group with a bootstrap CI; fit.json and a plot.
 ``frictionfem gw CONFIG [--set ...] [--out DIR]``
     Greenwood–Williamson totals (d, W, A_r, F, μ) and log–log plots.
-``frictionfem keys [--model block|oned|gw]``
+``frictionfem impact CONFIG [--set ...] [--out DIR]``
+    binary impacts of two grains (soft-sphere force schemes): e_n(v), psi_f(psi_i), e(sin gamma).
+``frictionfem keys [--model block|oned|gw|impact]``
     print every configuration key with its type, default, allowed range and meaning.
 ``frictionfem check CONFIG [--set ...]``
     validate a configuration and print the resolved TOML, without running anything.
@@ -82,6 +84,7 @@ def run(
 
 
 from .asperity.cli import gw_command  # noqa: E402
+from .granular.cli import impact_command  # noqa: E402
 from .oned.cli import oned_command  # noqa: E402
 from .sweep_cli import fit_command, sweep_command  # noqa: E402
 
@@ -91,10 +94,12 @@ app.command("sweep", help="Run a load/size sweep (block or 1D) in parallel, resu
 app.command("fit", help="Fit y = y0 + C x^a per group of a results.csv, with a bootstrap CI and local slopes.")(
     fit_command)
 app.command("gw", help="Greenwood-Williamson multi-asperity totals A_r, W, F, mu against separation.")(gw_command)
+app.command("impact", help="Binary impacts of two grains: e_n(v), psi_f(psi_i), e(sin gamma) for the configured "
+            "contact force laws.")(impact_command)
 
 
 @app.command()
-def keys(model: str = typer.Option("block", "--model", help="block | oned | gw")):
+def keys(model: str = typer.Option("block", "--model", help="block | oned | gw | impact")):
     """Print every configuration key: type, default, allowed range, meaning (Markdown)."""
     if model == "block":
         typer.echo(KEYS_HEADER + describe())
@@ -111,8 +116,16 @@ def keys(model: str = typer.Option("block", "--model", help="block | oned | gw")
                             "Units: any consistent set (heights and radii in one length unit, E* and the "
                             "shear strength in one stress unit).")
                    + describe_gw())
+    elif model == "impact":
+        from .granular.config import describe as describe_impact
+        typer.echo(KEYS_HEADER.replace("frictionfem keys > docs/config_keys.md",
+                                       "frictionfem keys --model impact > docs/config_keys_impact.md")
+                   .replace("Units: lengths in H, stresses in E, velocities in sqrt(E/rho), times in H*sqrt(rho/E).",
+                            "Units: SI (m, kg, s, N).")
+                   + describe_impact())
     else:
-        typer.secho(f"error: --model must be one of block, oned, gw; got {model!r}", fg=typer.colors.RED, err=True)
+        typer.secho(f"error: --model must be one of block, oned, gw, impact; got {model!r}", fg=typer.colors.RED,
+                    err=True)
         raise typer.Exit(code=2)
 
 
