@@ -152,6 +152,9 @@ class ImplicitStepper:
         self.zx_locP = posP[ops.fixed_z_extra]
         self.scheme = cfg.solver.scheme
         self.M = sp.diags(ops.m).tocsr()
+        # the mass of the x-DOFs as a full-length vector (zero on z): x-momentum = m_x · v
+        self.m_x = np.zeros(n)
+        self.m_x[ops.x_dofs] = ops.m[ops.x_dofs]
         self._cache: dict[int, dict] = {}
         # smallest step worth resolving stick/slip switches at: a quarter of the shear-wave
         # transit time of one element
@@ -213,7 +216,7 @@ class ImplicitStepper:
         self.n_factorisations += 1
         # keep A⁻¹E (dense) when small: then the trial base velocities are Xᵀb and a step
         # needs a single back-substitution
-        lev = {"dt": dt, "lu": lu, "S": S, "APF": APF, "APP": APP, "X": X, "bl": bl,
+        lev = {"dt": dt, "lu": lu, "S": S, "APF": APF, "APF_T": APF.T.tocsr(), "APP": APP, "X": X, "bl": bl,
                "coef": (aM, aC, cu)}
         self._cache[k] = lev
         return lev
@@ -245,7 +248,7 @@ class ImplicitStepper:
         U1 = L.U(t1)
         vP[self.rod_locP] = (U1 - d[ops.rod_x]) / cu
         vP[self.zx_locP] = -d[ops.fixed_z_extra] / cu
-        bF = b[self.F] - lev["APF"].T @ vP
+        bF = b[self.F] - lev["APF_T"] @ vP
         ts = time.perf_counter()
         if lev["X"] is not None:
             V_tr = lev["X"].T @ bF
@@ -298,11 +301,11 @@ class ImplicitStepper:
             dW_top = float(P1 * (ops.f_top @ du))
             dD_visc = float(du @ (ops.C @ v1))
             dD_num = 0.0
-        xd = ops.x_dofs
+        mx = self.m_x
         if self.scheme == "theta":
-            mom_rate = float(m[xd] @ (v1[xd] - v[xd])) / dt
+            mom_rate = float(mx @ (v1 - v)) / dt
         else:
-            mom_rate = float(m[xd] @ (aM * v1[xd] + a1 * v[xd] + a2 * v_prev[xd]))
+            mom_rate = float(mx @ (aM * v1 + a1 * v + a2 * v_prev))
         return dict(t=t1, dt=dt, u=u1, v=v1, U=U1, F_T=F_T, P=P1, f=sol.f, N=sol.N, vb=vb, mom_rate=mom_rate,
                     s=sol.state, it=sol.iterations, Ku=Ku1, dW_rod=dW_rod, dW_top=dW_top,
                     dD_visc=dD_visc, dD_fric=dD_fric, dD_num=dD_num)
@@ -391,7 +394,7 @@ class ImplicitStepper:
                             f_base=f, N_base=r["N"], v_base=r["vb"], state=s,
                             dW_rod=r["dW_rod"], dW_top=r["dW_top"], dD_visc=r["dD_visc"],
                             dD_fric=r["dD_fric"], dD_num=r["dD_num"],
-                            momentum_x=float(ops.m[ops.x_dofs] @ v[ops.x_dofs]),
+                            momentum_x=float(self.m_x @ v),
                             iterations=r["it"], rejected=rejected,
                             extra={"momentum_rate": r["mom_rate"], "Ku": Ku})
             rejected = 0
