@@ -629,6 +629,8 @@ class Output(_Section):
         Produce plots.
     xt_every : int
         Keep every n-th recorded step in ``interface.npz`` (x-t maps grow as steps × nodes).
+    xt_max_mb : float
+        Memory cap of the x-t arrays, ``> 0`` (thinned by two whenever it is passed).
     history_every : int
         Record every n-th step in the history, ``>= 1``.
     """
@@ -646,6 +648,10 @@ class Output(_Section):
     history_every: int = _int(1, "record every n-th step in the history", ge=1)
     xt_every: int = _int(
         1, "record the base x-t arrays (interface.npz) every n-th recorded step (and at every event)", ge=1
+    )
+    xt_max_mb: float = _float(
+        256.0, "memory cap of the x-t arrays: past it every other row (not at an event) is dropped and the "
+        "stride doubled", gt=0.0,
     )
 
 

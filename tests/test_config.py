@@ -65,7 +65,7 @@ EXPECTED_DEFAULTS = {
         "max_steps": 5_000_000,
     },
     "output": {"dir": "", "vtk": True, "vtk_interval": 10.0, "vtk_compression": "zlib", "plots": True,
-               "history_every": 1, "xt_every": 1},
+               "history_every": 1, "xt_every": 1, "xt_max_mb": 256.0},
 }
 
 
@@ -606,6 +606,7 @@ _PLAUSIBLE = {
         "plots": st.booleans(),
         "history_every": st.integers(1, 100),
         "xt_every": st.integers(1, 100),
+        "xt_max_mb": _fl(1e-3, 1e4),
     },
 }
 _plausible_sections = st.fixed_dictionaries(

@@ -85,3 +85,34 @@ def test_front_restarts_after_the_trailing_zone_restuck():
     # in cycle 1 the front reaches 1.25 with the precursor, then L in the bulk slip
     assert h["ell"][13] == pytest.approx(1.25)
     assert h["in_event"].tolist().count(1) >= 3
+
+
+def test_xt_arrays_thinned_to_their_memory_cap_keeping_event_rows():
+    """Past output.xt_max_mb the x-t rows are thinned by two (event rows always kept), so the
+    map stays inside its cap and covers the whole run at a uniform, coarser stride."""
+    row_bytes = NB * (4 * 8 + 2) + 8
+    cap_rows = 40
+    cfg = _cfg()
+    cfg.output = NS(history_every=1, xt_every=1, xt_max_mb=cap_rows * row_bytes / 2 ** 20)
+    capped, full = Observer(_ops(), cfg, t_push=0.0), Observer(_ops(), _cfg(), t_push=0.0)
+    n = 1000
+    for k in range(n):
+        # stuck loading with a short precursor (an event row) every 97 steps
+        unstuck = [1, 1, 1, 0, 0, 0, 0, 0, 0] if k % 97 in (50, 51) else [0] * NB
+        for obs in (capped, full):
+            obs.observe(_step(k + 1, float(k + 1), 0.1 + 1e-4 * k, unstuck))
+    t_full, t_cap = np.asarray(full.iface["t"]), np.asarray(capped.iface["t"])
+    assert t_full.size == n
+    event_t = {p["t"] for p in full.precursors}
+    assert len(event_t) >= 9
+    assert event_t <= set(t_cap.tolist())                       # event rows survive
+    assert set(t_cap.tolist()) <= set(t_full.tolist())          # nothing invented
+    assert np.all(np.diff(t_cap) > 0)
+    assert t_cap.size * row_bytes <= (cap_rows + len(event_t)) * row_bytes
+    assert t_cap[0] == t_full[0] and t_cap[-1] >= 0.9 * t_full[-1]  # the whole run is covered
+    plain = np.array(sorted(set(t_cap.tolist()) - event_t))
+    gaps = np.diff(plain)[1:]                # (the first row is step 1, then multiples of the stride)
+    assert np.all(gaps == capped._xt_stride) and capped._xt_stride > 1
+    # the rows kept are the rows recorded
+    i = np.searchsorted(t_full, t_cap)
+    assert np.array_equal(np.asarray(full.iface["stuck"])[i], np.asarray(capped.iface["stuck"]))

@@ -82,6 +82,13 @@ class Observer:
         self.min_precursor = 2.0 * ops.L / ops.nx
         self.every = record_every or cfg.output.history_every
         self.xt_every = getattr(cfg.output, "xt_every", 1)
+        # the x-t arrays grow as steps × base nodes: past xt_max_mb they are thinned (every
+        # other row not recorded at an event dropped) and the stride doubled, so a long run
+        # keeps a uniform, coarser x-t map instead of running out of memory
+        self.xt_max_bytes = getattr(cfg.output, "xt_max_mb", math.inf) * 2 ** 20
+        self._xt_stride = 1
+        self._xt_event: list[bool] = []
+        self._xt_row_bytes = self.nb * (4 * 8 + 2) + 8
         self._n_rec = 0
         self.hist: dict[str, list] = {k: [] for k in (
             "step", "t", "dt", "U", "F_T", "F_N", "N_sum", "ratio", "ell", "ell_inst", "n_stuck", "n_lifted",
@@ -220,8 +227,10 @@ class Observer:
                            ("wall", time.perf_counter() - self._wall0)):
                 h[k].append(val)
             self._n_rec += 1
-        if (self.n_steps % self.every == 0 and self._n_rec % self.xt_every == 0) or self.new_events:
+        stride = self.xt_every * self._xt_stride
+        if (self.n_steps % self.every == 0 and self._n_rec % stride == 0) or self.new_events:
             fi = self.iface
+            self._xt_event.append(bool(self.new_events))
             fi["t"].append(s.t)
             fi["slip"].append(s.u[ops.base_x].copy())
             fi["slip_rate"].append(s.v_base.copy())
@@ -229,6 +238,20 @@ class Observer:
             fi["p"].append(s.N_base / ops.trib)
             fi["stuck"].append(~unstuck)
             fi["lifted"].append(s.state == 2)
+            if len(fi["t"]) * self._xt_row_bytes > self.xt_max_bytes:
+                self._thin_xt()
+
+    def _thin_xt(self) -> None:
+        """Drop every other x-t row that was not recorded at an event; double the stride."""
+        keep, k = [], 0
+        for ev in self._xt_event:
+            keep.append(ev or k % 2 == 0)
+            if not ev:
+                k += 1
+        for key, rows in self.iface.items():
+            self.iface[key] = [r for r, kp in zip(rows, keep) if kp]
+        self._xt_event = [e for e, kp in zip(self._xt_event, keep) if kp]
+        self._xt_stride *= 2
 
     # -- results ---------------------------------------------------------------------
     def energy(self, u, v) -> dict:
