@@ -14,7 +14,9 @@ Commands
     Greenwood–Williamson totals (d, W, A_r, F, μ) and log–log plots.
 ``frictionfem impact CONFIG [--set ...] [--out DIR]``
     binary impacts of two grains (soft-sphere force schemes): e_n(v), psi_f(psi_i), e(sin gamma).
-``frictionfem keys [--model block|oned|gw|impact]``
+``frictionfem shear CONFIG [--set ...] [--out DIR]``
+    a sheared 2D granular layer (DEM): stick-slip of the spring-driven plate, P(S), beta'.
+``frictionfem keys [--model block|oned|gw|impact|shear]``
     print every configuration key with its type, default, allowed range and meaning.
 ``frictionfem check CONFIG [--set ...]``
     validate a configuration and print the resolved TOML, without running anything.
@@ -85,6 +87,7 @@ def run(
 
 from .asperity.cli import gw_command  # noqa: E402
 from .granular.cli import impact_command  # noqa: E402
+from .granular.shear_cli import shear_command  # noqa: E402
 from .oned.cli import oned_command  # noqa: E402
 from .sweep_cli import fit_command, sweep_command  # noqa: E402
 
@@ -96,10 +99,12 @@ app.command("fit", help="Fit y = y0 + C x^a per group of a results.csv, with a b
 app.command("gw", help="Greenwood-Williamson multi-asperity totals A_r, W, F, mu against separation.")(gw_command)
 app.command("impact", help="Binary impacts of two grains: e_n(v), psi_f(psi_i), e(sin gamma) for the configured "
             "contact force laws.")(impact_command)
+app.command("shear", help="Sheared 2D granular layer: stick-slip of a spring-driven plate, P(S) and beta'.")(
+    shear_command)
 
 
 @app.command()
-def keys(model: str = typer.Option("block", "--model", help="block | oned | gw | impact")):
+def keys(model: str = typer.Option("block", "--model", help="block | oned | gw | impact | shear")):
     """Print every configuration key: type, default, allowed range, meaning (Markdown)."""
     if model == "block":
         typer.echo(KEYS_HEADER + describe())
@@ -123,8 +128,16 @@ def keys(model: str = typer.Option("block", "--model", help="block | oned | gw |
                    .replace("Units: lengths in H, stresses in E, velocities in sqrt(E/rho), times in H*sqrt(rho/E).",
                             "Units: SI (m, kg, s, N).")
                    + describe_impact())
+    elif model == "shear":
+        from .granular.shear_config import describe as describe_shear
+        typer.echo(KEYS_HEADER.replace("frictionfem keys > docs/config_keys.md",
+                                       "frictionfem keys --model shear > docs/config_keys_shear.md")
+                   .replace("Units: lengths in H, stresses in E, velocities in sqrt(E/rho), times in H*sqrt(rho/E).",
+                            "Units: lengths in the diameter unit, masses in a unit-diameter disk's, forces in "
+                            "k_n x length (docs/granular_shear.md).")
+                   + describe_shear())
     else:
-        typer.secho(f"error: --model must be one of block, oned, gw, impact; got {model!r}", fg=typer.colors.RED,
+        typer.secho(f"error: --model must be one of block, oned, gw, impact, shear; got {model!r}", fg=typer.colors.RED,
                     err=True)
         raise typer.Exit(code=2)
 

@@ -98,7 +98,8 @@ def test_keys_documents_every_key():
 
 
 @pytest.mark.parametrize("model, doc", [("block", "config_keys.md"), ("oned", "config_keys_oned.md"),
-                                        ("gw", "config_keys_gw.md"), ("impact", "config_keys_impact.md")])
+                                        ("gw", "config_keys_gw.md"), ("impact", "config_keys_impact.md"),
+                                        ("shear", "config_keys_shear.md")])
 def test_config_key_docs_are_current(model, doc):
     """docs/config_keys*.md document every key exactly as `frictionfem keys --model` prints it."""
     from pathlib import Path
