@@ -252,6 +252,20 @@ def plot_fit(fit: dict, path: Path) -> Path:
         lo, hi = g["a_ci"]
         ax.loglog(xx, g["C"] * xx ** g["a"], "-", color=col,
                   label=f"{lab}a = {g['a']:.3f} [{lo:.3f}, {hi:.3f}]")
+    # short plain tick labels (a range under a decade gets minor labels, which overlap in
+    # scientific notation)
+    from matplotlib.ticker import FuncFormatter
+    def _short(val, _pos):
+        if val <= 0:
+            return ""
+        lead = round(val / 10.0 ** np.floor(np.log10(val)), 6)
+        return f"{val:.2g}" if lead in (1.0, 2.0, 3.0, 5.0) else ""
+
+    ax.xaxis.set_major_formatter(FuncFormatter(_short))
+    ax.xaxis.set_minor_formatter(FuncFormatter(_short))
+    plain = FuncFormatter(lambda val, _pos: f"{val:.2g}")
+    ax.yaxis.set_major_formatter(plain)
+    ax.yaxis.set_minor_formatter(plain)
     ax.set_xlabel(fit["x"])
     ax.set_ylabel(f"{fit['y']} - y0 (y0: {fit['y0']})")
     ax.set_title("filled: fit range; open: excluded")
