@@ -41,3 +41,16 @@ def run_folder(cfg, config: Path, out):
     if out is not None:
         return Path(out)
     return Path(cfg.output.dir) if cfg.output.dir else Path("runs") / Path(config).stem
+
+
+def run_or_exit(runner, *args, stops=(), **kwargs):
+    """Call ``runner(*args, **kwargs)`` for a command: an existing non-empty run folder exits
+    with code 2 (bad input); an exception of a type in ``stops`` (the physics stopped the run,
+    e.g. tensile contact) prints "stopped: ..." and exits with code 3."""
+    from .io.rundir import RunDirExists
+    try:
+        return runner(*args, **kwargs)
+    except RunDirExists as e:
+        fail(f"error: {e}")
+    except tuple(stops) as e:
+        fail(f"stopped: {e}", code=3)

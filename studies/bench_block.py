@@ -50,11 +50,10 @@ def timed(sets):
     return time.perf_counter() - t0, res
 
 
-def backsub_seconds(sets, repeat: int = 30) -> float:
+def backsub_seconds(cfg, repeat: int = 30) -> float:
     """Best-of-5 time of one back-substitution with the factorised A of the largest step."""
     from frictionfem.block.operators import build_operators
     from frictionfem.block.steppers import ImplicitStepper, Loading
-    cfg = load_config(MODEL, QUIET + sets)
     ops = build_operators(cfg)
     st = ImplicitStepper(ops, cfg, Loading(cfg.loading.P_ext, cfg.loading.V, cfg.loading.preload_time,
                                            cfg.loading.ramp_time))
@@ -138,7 +137,7 @@ def bench_b(quick):
 
 
 def bench_c(sets, s):
-    tb = backsub_seconds(sets)
+    tb = backsub_seconds(load_config(MODEL, QUIET + sets))
     tm = s["timing_s"]
     per = tm["step_total"] / s["n_steps"]
     withobs = (tm["step_total"] + tm["observables"]) / s["n_steps"]

@@ -27,31 +27,13 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
 
-from frictionfem.config import load_config
+from bench_block import backsub_seconds  # studies/ is on sys.path when this script runs
+
 from frictionfem.block.simulate import simulate
+from frictionfem.config import load_config
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def backsub_cost(cfg, repeat: int = 50) -> float:
-    """Seconds of one back-substitution with the factorised A of the largest step."""
-    from frictionfem.block.operators import build_operators
-    from frictionfem.block.steppers import ImplicitStepper, Loading
-    ops = build_operators(cfg)
-    ld = Loading(cfg.loading.P_ext, cfg.loading.V, cfg.loading.preload_time, cfg.loading.ramp_time)
-    st = ImplicitStepper(ops, cfg, ld)
-    lev = st.level(0)
-    b = np.random.default_rng(0).normal(size=st.F.size)
-    lev["lu"].solve(b)
-    best = np.inf
-    for _ in range(5):
-        t0 = time.perf_counter()
-        for _ in range(repeat):
-            lev["lu"].solve(b)
-        best = min(best, (time.perf_counter() - t0) / repeat)
-    return best
 
 
 def profile(cfg) -> dict:
@@ -110,7 +92,7 @@ def main(argv=None):
         sets = ["geometry.L=2", "mesh.element_size=0.1", "loading.n_slip_events=1"] + sets
     cfg = load_config(a.model, sets)
     p = profile(cfg)
-    t_bs = backsub_cost(cfg)
+    t_bs = backsub_seconds(cfg)
     print(report(p, t_bs))
     if a.json:
         p["backsub_s"] = t_bs

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import typer
 
-from ..cli_options import ForceOpt, OutOpt, QuietOpt, SetOpt, config_arg, load_or_exit, run_folder
+from ..cli_options import ForceOpt, OutOpt, QuietOpt, SetOpt, config_arg, load_or_exit, run_folder, run_or_exit
 
 
 
@@ -151,16 +151,10 @@ def gw_command(
     quiet: QuietOpt = False,
 ):
     """Greenwood–Williamson multi-asperity contact: A_r, W, F, mu against separation; writes a run folder."""
-    from ..io.rundir import RunDirExists
     from .config import load_config
 
     cfg = load_or_exit(load_config, config, set_)
-    out = run_folder(cfg, config, out)
-    try:
-        s = run_gw(cfg, Path(out), force=force)
-    except RunDirExists as e:
-        typer.secho(f"error: {e}", fg=typer.colors.RED, err=True)
-        raise typer.Exit(code=2)
+    s = run_or_exit(run_gw, cfg, Path(run_folder(cfg, config, out)), force=force)
     typer.echo(f"run folder: {s['run_dir']}")
     typer.echo(f"mu in [{s['mu_range'][0]:.4g}, {s['mu_range'][1]:.4g}]; log-log slopes vs W: A {s['slope_A_vs_W']:.4f}, "
                f"F {s['slope_F_vs_W']:.4f} (single junction: {s['single_junction_slope_F_vs_W']:.4f})")

@@ -422,7 +422,6 @@ class ExplicitStepper:
         self.n_substeps = 0
 
     def run(self, t_end=math.inf):
-        import time
         from .explicit_kernel import LAW_IDS, explicit_chunk
         ops, cfg, L = self.ops, self.cfg, self.loading
         fr = cfg.friction

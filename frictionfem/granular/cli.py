@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import typer
 
-from ..cli_options import ForceOpt, OutOpt, QuietOpt, SetOpt, config_arg, load_or_exit, run_folder
+from ..cli_options import ForceOpt, OutOpt, QuietOpt, SetOpt, config_arg, load_or_exit, run_folder, run_or_exit
 
 ImpactConfigArg = config_arg("models/cellulose_acetate.toml")
 
@@ -216,16 +216,10 @@ def impact_command(
     quiet: QuietOpt = False,
 ):
     """Binary impacts of two grains: e_n(v) and psi_f(psi_i), e(sin gamma) for the configured laws."""
-    from ..io.rundir import RunDirExists
     from .config import load_config
 
     cfg = load_or_exit(load_config, config, set_)
-    out = run_folder(cfg, config, out)
-    try:
-        s = run_impact(cfg, Path(out), force=force)
-    except RunDirExists as e:
-        typer.secho(f"error: {e}", fg=typer.colors.RED, err=True)
-        raise typer.Exit(code=2)
+    s = run_or_exit(run_impact, cfg, Path(run_folder(cfg, config, out)), force=force)
     typer.echo(f"run folder: {s['run_dir']}")
     line = (f"normal law {s['normal_law']['name']}: e_n in [{s['e_n_range'][0]:.4f}, {s['e_n_range'][1]:.4f}], "
             f"t_n in [{s['t_n_range'][0]:.4g}, {s['t_n_range'][1]:.4g}] s")

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import typer
 
-from ..cli_options import ForceOpt, OutOpt, QuietOpt, SetOpt, config_arg, load_or_exit, run_folder
+from ..cli_options import ForceOpt, OutOpt, QuietOpt, SetOpt, config_arg, load_or_exit, run_folder, run_or_exit
 
 ShearConfigArg = config_arg("models/granular_shear.toml")
 #: impact speed at which the Hertz contact time (eq. 7, t_c ∝ v^-1/5) sets the step of a Hertzian cell
@@ -296,16 +296,10 @@ def shear_command(
     quiet: QuietOpt = False,
 ):
     """Sheared 2D granular layer: stick-slip of a spring-driven plate, slip events, P(S) and beta'."""
-    from ..io.rundir import RunDirExists
     from .shear_config import load_config
 
     cfg = load_or_exit(load_config, config, set_)
-    out = run_folder(cfg, config, out)
-    try:
-        s = run_shear(cfg, Path(out), force=force, quiet=quiet)
-    except RunDirExists as e:
-        typer.secho(f"error: {e}", fg=typer.colors.RED, err=True)
-        raise typer.Exit(code=2)
+    s = run_or_exit(run_shear, cfg, Path(run_folder(cfg, config, out)), force=force, quiet=quiet)
     typer.echo(f"run folder: {s['run_dir']}")
     typer.echo(f"{s['n_events']} slip events; beta' (force drops) {_fmt_fit(s['fits']['force'])}; "
                f"(plate slips) {_fmt_fit(s['fits']['displacement'])}")

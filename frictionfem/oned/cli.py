@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import typer
 
-from ..cli_options import ForceOpt, OutOpt, QuietOpt, SetOpt, config_arg, load_or_exit, run_folder
+from ..cli_options import ForceOpt, OutOpt, QuietOpt, SetOpt, config_arg, load_or_exit, run_folder, run_or_exit
 
 
 
@@ -74,20 +74,12 @@ def oned_command(
     quiet: QuietOpt = False,
 ):
     """Run the 1D viscoelastic sheet with local friction and write a run folder."""
-    from ..io.rundir import RunDirExists
     from .config import load_config
     from .model import TensileContact
 
     cfg = load_or_exit(load_config, config, set_)
-    out = run_folder(cfg, config, out)
-    try:
-        res = run_oned(cfg, Path(out), force=force, progress=not quiet)
-    except RunDirExists as e:
-        typer.secho(f"error: {e}", fg=typer.colors.RED, err=True)
-        raise typer.Exit(code=2)
-    except TensileContact as e:
-        typer.secho(f"stopped: {e}", fg=typer.colors.RED, err=True)
-        raise typer.Exit(code=3)
+    res = run_or_exit(run_oned, cfg, Path(run_folder(cfg, config, out)), force=force, progress=not quiet,
+                      stops=(TensileContact,))
     s = res.summary
     mus = ", ".join(f"{m:.4f}" for m in s["mu_M"])
     typer.echo(f"run folder: {res.run_dir}")
