@@ -227,3 +227,50 @@ def test_adaptive_stepping_matches_a_plain_fixed_step_run():
     assert fast["mu_M_first"] == pytest.approx(plain["mu_M_first"], rel=0.01)
     assert fast["ell_c"][0] == pytest.approx(plain["ell_c"][0], rel=0.01)
     assert fast["ell_c_two_line"][0] == pytest.approx(plain["ell_c_two_line"][0], rel=0.01)
+
+
+def test_compiled_bdf2_step_equals_the_numpy_step():
+    """The compiled BDF2 step (:mod:`frictionfem.block.step_kernels`) and the plain numpy
+    step solve the same equations: along an adaptive run through precursors into bulk
+    sliding, every step is taken both ways from the same state and the new state, the rod
+    force and the energy increments agree to round-off.  The viscous power is computed
+    differently (from the step equation instead of C v), so a wrong identity there shows up."""
+    from frictionfem.block.steppers import ImplicitStepper, Loading
+    cfg = cfg_of("geometry.L=2", "mesh.element_size=0.2", *FAST, "loading.P_ext=0.01")
+    ops = build_operators(cfg)
+    ld = Loading(cfg.loading.P_ext, cfg.loading.V, cfg.loading.preload_time, cfg.loading.ramp_time)
+    st = ImplicitStepper(ops, cfg, ld)
+    nb = ops.base_x.size
+    Fs = cfg.loading.P_ext * cfg.geometry.L
+    seen, compared = set(), [0]
+    step = st.step
+
+    def both(k, t, u, v, u_prev, v_prev, v0, s0, Ku=None, Ku_prev=None):
+        fast = step(k, t, u, v, u_prev, v_prev, v0, s0, Ku, Ku_prev)
+        slow = step(k, t, u, v, u_prev, v_prev, v0, s0, None, None)
+        assert fast["control"] is not None and slow["control"] is None
+        assert np.abs(fast["u"] - slow["u"]).max() <= 1e-9 * max(np.abs(slow["u"]).max(), 1e-30)
+        assert np.abs(fast["v"] - slow["v"]).max() <= 1e-8 * max(np.abs(slow["v"]).max(), 1e-30)
+        assert np.abs(fast["Ku"] - slow["Ku"]).max() <= 1e-9 * max(np.abs(slow["Ku"]).max(), 1e-30)
+        assert np.array_equal(fast["s"], slow["s"])
+        assert fast["F_T"] == pytest.approx(slow["F_T"], rel=1e-8, abs=1e-12 * Fs)
+        # round-off scales: F_N for forces, F_N times the step's displacement for works
+        Es = Fs * np.abs(slow["u"] - u).max()
+        assert fast["mom_rate"] == pytest.approx(slow["mom_rate"], rel=1e-6, abs=1e-9 * Fs)
+        for key in ("dW_rod", "dW_top", "dD_visc", "dD_fric"):
+            assert fast[key] == pytest.approx(slow[key], rel=1e-6, abs=1e-9 * Es), key
+        vmax, dvb, nswitch, all0, all1 = fast["control"]
+        assert vmax == pytest.approx(max(np.abs(v0).max(), np.abs(slow["vb"]).max()))
+        assert dvb == pytest.approx(np.abs(slow["vb"] - v0).max())
+        assert nswitch == np.count_nonzero(slow["s"] != s0)
+        assert (all0, all1) == (bool(np.all(s0 != 0)), bool(np.all(slow["s"] != 0)))
+        compared[0] += 1
+        return fast
+
+    st.step = both
+    for state in st.run():
+        n_slip = int(np.count_nonzero(state.state))
+        seen.add("stuck" if n_slip == 0 else ("all" if n_slip == nb else "part"))
+        if "all" in seen and n_slip < nb // 2:
+            break
+    assert seen == {"stuck", "part", "all"} and compared[0] > 100

@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
+from scipy.linalg.lapack import dpbtrs
 import scipy.sparse.linalg as spla
 
 
@@ -27,7 +28,12 @@ class BandedCholesky:
         self.cb = sla.cholesky_banded(ab, lower=True, check_finite=False)
 
     def solve(self, b: np.ndarray) -> np.ndarray:
-        return sla.cho_solve_banded((self.cb, True), b, check_finite=False)
+        # LAPACK pbtrs directly: scipy's cho_solve_banded wrapper costs ~10 µs a call, a
+        # quarter of a whole solve on small meshes
+        x, info = dpbtrs(self.cb, b, lower=1)
+        if info != 0:
+            raise ValueError(f"pbtrs failed (info = {info})")
+        return x
 
 
 class SparseLU:

@@ -54,6 +54,7 @@ import scipy.sparse.linalg as spla
 from ..loading import ramp_displacement, smoothstep
 from .linsolve import factorise_spd
 from .interface import InterfaceNotConverged, TensileContact, solve_contact_interface
+from .step_kernels import bdf2_budget, bdf2_rhs, bdf2_update
 
 
 @dataclass
@@ -166,6 +167,10 @@ class ImplicitStepper:
                        "step_total": 0.0, "rejected": 0.0}
         self.n_factorisations = 0
         self.rejections = {"interface": 0, "ratio": 0, "velocity": 0, "switch": 0}
+        self._fargs = _friction_args(cfg)
+        K = ops.K.tocsr()
+        K.sort_indices()
+        self._arr = {"K": K}
 
     # -- per step size ---------------------------------------------------------------
     def coefficients(self, dt: float):
@@ -227,8 +232,10 @@ class ImplicitStepper:
         back (BDF2's history), v0/s0 the warm start of the base solve; Ku, Ku_prev (optional)
         are K u and K u_prev, kept from earlier steps so that BDF2 needs no product with K
         here.  The result carries K u₁ as ``Ku``."""
-        ops, th, L = self.ops, self.theta, self.loading
         lev = self.level(k)
+        if self.scheme == "bdf2" and Ku is not None:
+            return self._step_bdf2(lev, t, u, v, u_prev, v_prev, v0, s0, Ku, Ku_prev)
+        ops, th, L = self.ops, self.theta, self.loading
         dt = lev["dt"]
         aM, aC, cu = lev["coef"]
         t1 = t + dt
@@ -241,7 +248,7 @@ class ImplicitStepper:
         else:
             a1, a2 = -2.0 / dt, 0.5 / dt
             d = -(a1 * u + a2 * u_prev) / aM
-            Kd = -(a1 * Ku + a2 * Ku_prev) / aM if Ku is not None else ops.K @ d
+            Kd = ops.K @ d
             b = P1 * ops.f_top - m * (a1 * v + a2 * v_prev) - Kd
         # u₁ = cu v₁ + d: the prescribed displacements fix the prescribed velocities
         vP = np.zeros(self.P.size)
@@ -249,30 +256,7 @@ class ImplicitStepper:
         vP[self.rod_locP] = (U1 - d[ops.rod_x]) / cu
         vP[self.zx_locP] = -d[ops.fixed_z_extra] / cu
         bF = b[self.F] - lev["APF_T"] @ vP
-        ts = time.perf_counter()
-        if lev["X"] is not None:
-            V_tr = lev["X"].T @ bF
-        else:
-            V_tr = lev["lu"].solve(bF)[lev["bl"]]
-        ti = time.perf_counter()
-        vz_target = -d[ops.base_z] / cu
-        law, mu_S, mu_K, v_c = _friction_args(self.cfg)
-        sol = solve_contact_interface(V_tr, vz_target, lev["S"], v0, s0, law, mu_S, mu_K, v_c,
-                                      unilateral=self.unilateral, tol=self.tol, max_iter=self.max_iter)
-        tf = time.perf_counter()
-        if not self.unilateral and np.any(sol.N < 0.0) and P1 > 0:
-            i = int(np.argmin(sol.N))
-            raise TensileContact(
-                f"base normal force turned tensile at x = {ops.base_xcoord[i]:.4g} "
-                f"(p = {sol.N[i] / ops.trib[i]:.3g} at t = {t1:.6g}); u_z = 0 would need adhesion there. "
-                "Set friction.contact = 'unilateral' to let the base lift off, or lower geometry.h.")
-        rhsF = bF.copy()
-        rhsF[self.b_loc] += sol.f
-        rhsF[self.bz_loc] += sol.N
-        vF = lev["lu"].solve(rhsF)
-        te = time.perf_counter()
-        self.timing["solve"] += (ti - ts) + (te - tf)
-        self.timing["interface"] += tf - ti
+        sol, vF = self._solve_base(lev, bF, -d[ops.base_z] / cu, v0, s0, P1, t1)
         v1 = np.empty_like(v)
         v1[self.F] = vF
         v1[self.P] = vP
@@ -295,20 +279,72 @@ class ImplicitStepper:
             dD_visc = float(dt * (vth @ (ops.C @ vth)))
             dv = v1 - v
             dD_num = float((th - 0.5) * (du @ (ops.K @ du) + dv @ (m * dv)))
+            mom_rate = float(self.m_x @ (v1 - v)) / dt
         else:
             # BDF2: the physical powers over the step; its (small) numerical dissipation shows
             # up as the residual of the budget
             dW_top = float(P1 * (ops.f_top @ du))
             dD_visc = float(du @ (ops.C @ v1))
             dD_num = 0.0
-        mx = self.m_x
-        if self.scheme == "theta":
-            mom_rate = float(mx @ (v1 - v)) / dt
-        else:
-            mom_rate = float(mx @ (aM * v1 + a1 * v + a2 * v_prev))
+            mom_rate = float(self.m_x @ (aM * v1 + a1 * v + a2 * v_prev))
         return dict(t=t1, dt=dt, u=u1, v=v1, U=U1, F_T=F_T, P=P1, f=sol.f, N=sol.N, vb=vb, mom_rate=mom_rate,
                     s=sol.state, it=sol.iterations, Ku=Ku1, dW_rod=dW_rod, dW_top=dW_top,
-                    dD_visc=dD_visc, dD_fric=dD_fric, dD_num=dD_num)
+                    dD_visc=dD_visc, dD_fric=dD_fric, dD_num=dD_num, control=None)
+
+    def _solve_base(self, lev, bF, vz_target, v0, s0, P1, t1):
+        """Trial base velocities, the condensed base solve, the final free velocities."""
+        ts = time.perf_counter()
+        if lev["X"] is not None:
+            V_tr = lev["X"].T @ bF
+        else:
+            V_tr = lev["lu"].solve(bF)[lev["bl"]]
+        ti = time.perf_counter()
+        law, mu_S, mu_K, v_c = self._fargs
+        sol = solve_contact_interface(V_tr, vz_target, lev["S"], v0, s0, law, mu_S, mu_K, v_c,
+                                      unilateral=self.unilateral, tol=self.tol, max_iter=self.max_iter)
+        tf = time.perf_counter()
+        if not self.unilateral and P1 > 0 and np.any(sol.N < 0.0):
+            ops = self.ops
+            i = int(np.argmin(sol.N))
+            raise TensileContact(
+                f"base normal force turned tensile at x = {ops.base_xcoord[i]:.4g} "
+                f"(p = {sol.N[i] / ops.trib[i]:.3g} at t = {t1:.6g}); u_z = 0 would need adhesion there. "
+                "Set friction.contact = 'unilateral' to let the base lift off, or lower geometry.h.")
+        rhsF = bF.copy()
+        rhsF[self.b_loc] += sol.f
+        rhsF[self.bz_loc] += sol.N
+        vF = lev["lu"].solve(rhsF)
+        te = time.perf_counter()
+        self.timing["solve"] += (ti - ts) + (te - tf)
+        self.timing["interface"] += tf - ti
+        return sol, vF
+
+    def _step_bdf2(self, lev, t, u, v, u_prev, v_prev, v0, s0, Ku, Ku_prev):
+        """The default step (BDF2 with K u kept): the vector work in two compiled passes
+        (:mod:`.step_kernels`), the same equations as the numpy path of :meth:`step`."""
+        ops, L, a = self.ops, self.loading, self._arr
+        dt = lev["dt"]
+        t1 = t + dt
+        P1 = L.pressure(t1)
+        U1 = L.U(t1)
+        apft, apf, app = lev["APF_T"], lev["APF"], lev["APP"]
+        bF, b, d, Kd, vP = bdf2_rhs(dt, P1, U1, u, u_prev, v, v_prev, Ku, Ku_prev, ops.m, ops.f_top,
+                                    self.F, self.P, ops.rod_x, self.rod_locP, ops.fixed_z_extra, self.zx_locP,
+                                    apft.indptr, apft.indices, apft.data)
+        vz_target = d[ops.base_z] * (-1.5 / dt)
+        sol, vF = self._solve_base(lev, bF, vz_target, v0, s0, P1, t1)
+        u1, v1, R, F_T = bdf2_update(dt, U1, vF, vP, b, d, self.F, self.P, apf.indptr, apf.indices, apf.data,
+                                     app.indptr, app.indices, app.data, ops.rod_x, self.rod_locP, ops.base_z,
+                                     sol.contact, self.unilateral)
+        Ku1 = a["K"] @ u1
+        (dW_rod, dW_top, dD_visc, dD_fric, mom_rate, vb, vmax, dvb, nswitch, all0, all1) = bdf2_budget(
+            dt, P1, u, u1, v, v1, v_prev, b, Kd, Ku1, R, ops.m, self.m_x, ops.f_top, self.F, self.P,
+            ops.rod_x, self.rod_locP, ops.base_x, ops.base_z, self.b_loc, self.bz_loc, sol.f, sol.N,
+            s0, sol.state, v0)
+        return dict(t=t1, dt=dt, u=u1, v=v1, U=U1, F_T=F_T, P=P1, f=sol.f, N=sol.N, vb=vb, mom_rate=mom_rate,
+                    s=sol.state, it=sol.iterations, Ku=Ku1, dW_rod=dW_rod, dW_top=dW_top,
+                    dD_visc=dD_visc, dD_fric=dD_fric, dD_num=0.0,
+                    control=(vmax, dvb, nswitch, all0, all1))
 
     def run(self, t_end=math.inf):
         ops, cfg = self.ops, self.cfg
@@ -362,11 +398,15 @@ class ImplicitStepper:
             self.timing["step_total"] += toc
             ratio1 = r["F_T"] / FN
             dratio = abs(ratio1 - ratio0)
-            vmax = max(np.max(np.abs(vb0), initial=0.0), np.max(np.abs(r["vb"]), initial=0.0))
-            dvb = np.max(np.abs(r["vb"] - vb0), initial=0.0)
-            nswitch = int(np.count_nonzero(r["s"] != s))
+            if r["control"] is not None:
+                vmax, dvb, nswitch, all0, all1 = r["control"]
+            else:
+                vmax = max(np.max(np.abs(vb0), initial=0.0), np.max(np.abs(r["vb"]), initial=0.0))
+                dvb = np.max(np.abs(r["vb"] - vb0), initial=0.0)
+                nswitch = int(np.count_nonzero(r["s"] != s))
+                all0, all1 = bool(np.all(s != 0)), bool(np.all(r["s"] != 0))
             lim_r = self.rtol * mu_S
-            if np.all(s != 0) and np.all(r["s"] != 0):
+            if all0 and all1:
                 # the whole base slides: the peak is behind us; the velocity limit resolves
                 # the dynamics of the slip
                 lim_r *= self.sliding_ratio_factor
