@@ -125,8 +125,13 @@ def bench_b(quick):
         sec, nsteps = c
         nd.append(s["ndof"])
         cost.append(sec)
+        tm = s["timing_s"]
+        tb = backsub_seconds(load_config(MODEL, QUIET + [f"mesh.element_size={h}"]), repeat=10)
         print(f"   H/{1 / h:.0f}: ndof {s['ndof']:7d}   cycle {sec:8.2f} s   steps/cycle {nsteps:6d}   "
               f"{1e3 * sec / nsteps:.3f} ms/step   run wall {w:.1f} s   mu_M {['%.4f' % m for m in s['mu_M']]}")
+        print(f"          whole run: back-substitutions {100 * tm['solve'] / w:.0f} %, base solve "
+              f"{100 * tm['interface'] / w:.0f} %, factorise+condense {100 * (tm['factorise'] + tm['condense']) / w:.0f} %"
+              f"   one back-substitution {1e3 * tb:.3f} ms")
     if len(nd) >= 2:
         a = np.polyfit(np.log(nd), np.log(cost), 1)[0]
         print(f"   cost per cycle ∝ DOF^{a:.2f}" + (

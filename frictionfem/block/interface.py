@@ -105,6 +105,14 @@ def _dmu(w, law, mu_S, mu_K, v_c):
 
 
 @njit(cache=True)
+def _add_row(F, S, j, dv):
+    """F += dv · S[j, :] (the change of S V when V_j changes by dv; S symmetric)."""
+    Sj = S[j]
+    for q in range(F.size):
+        F[q] += dv * Sj[q]
+
+
+@njit(cache=True)
 def _solve(V_tr, vz_target, S, v0, state0, law, mu_S, mu_K, v_c, unilateral, tol, max_iter):
     """Compiled active-set Newton (see :func:`solve_contact_interface`).  Returns
     (code, V, F, state, iterations) with code 0 = converged, 1 = Newton failed, 2 = the set
@@ -121,7 +129,10 @@ def _solve(V_tr, vz_target, S, v0, state0, law, mu_S, mu_K, v_c, unilateral, tol
     for i in range(n):
         V[i] = v0[i] if (s[i] != 0 or not c[i]) else 0.0
         V[n + i] = vz_target[i]
-    F = np.zeros(2 * n)
+    # F = S (V − V_tr) is kept up to date incrementally: a change dV_j of one velocity adds
+    # dV_j S[j, :] (S is symmetric), O(n) per changed unknown instead of O(n²) per product;
+    # it is recomputed exactly before it is returned
+    F = S @ (V - V_tr)
     seen = np.zeros(max_iter + 1, np.int64)
     nseen = 0
     it = 0
@@ -140,9 +151,11 @@ def _solve(V_tr, vz_target, S, v0, state0, law, mu_S, mu_K, v_c, unilateral, tol
                 U[nu] = n + i
                 nu += 1
         for i in range(n):
-            if c[i] and s[i] == 0:
+            if c[i] and s[i] == 0 and V[i] != 0.0:
+                _add_row(F, S, i, -V[i])
                 V[i] = 0.0
-            if c[i]:
+            if c[i] and V[n + i] != vz_target[i]:
+                _add_row(F, S, n + i, vz_target[i] - V[n + i])
                 V[n + i] = vz_target[i]
         # equations: slip rows (x of slipping nodes), then x and z rows of lifted nodes
         nr = 0
@@ -168,7 +181,6 @@ def _solve(V_tr, vz_target, S, v0, state0, law, mu_S, mu_K, v_c, unilateral, tol
             converged = False
             for inner in range(40):
                 it += 1
-                F = S @ (V - V_tr)
                 fscale = 0.0
                 for i in range(n):
                     fscale = max(fscale, abs(F[n + i]))
@@ -199,6 +211,7 @@ def _solve(V_tr, vz_target, S, v0, state0, law, mu_S, mu_K, v_c, unilateral, tol
                 dy = np.linalg.solve(J, -r)
                 for b in range(nu):
                     V[U[b]] += dy[b]
+                    _add_row(F, S, U[b], dy[b])
                 rev_any = False
                 for a in range(nr):
                     if isslip[a]:
@@ -210,7 +223,6 @@ def _solve(V_tr, vz_target, S, v0, state0, law, mu_S, mu_K, v_c, unilateral, tol
                     break
             if not converged:
                 return 1, V, F, s, it
-        F = S @ (V - V_tr)
         fscale = 0.0
         for i in range(n):
             fscale = max(fscale, abs(F[n + i]))
@@ -230,6 +242,7 @@ def _solve(V_tr, vz_target, S, v0, state0, law, mu_S, mu_K, v_c, unilateral, tol
             if release[i] or land[i] or over[i] or rev[i]:
                 changed = True
         if not changed:
+            F = S @ (V - V_tr)
             state = np.empty(n, np.int8)
             for i in range(n):
                 state[i] = s[i] if c[i] else 2
@@ -275,7 +288,9 @@ def _solve(V_tr, vz_target, S, v0, state0, law, mu_S, mu_K, v_c, unilateral, tol
                 s[i] = 1 if V[i] > 0.0 else (-1 if V[i] < 0.0 else 0)
             if over[i]:
                 s[i] = -1 if F[i] > 0 else 1
-                V[i] = 0.0
+                if V[i] != 0.0:
+                    _add_row(F, S, i, -V[i])
+                    V[i] = 0.0
             if rev[i]:
                 s[i] = 0
     return 2, V, F, s, it
