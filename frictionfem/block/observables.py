@@ -51,6 +51,12 @@ from ..fronts import front_extent as _front
 from ..fronts import two_line_fit
 
 
+# the columns of history.csv, in order
+HISTORY_COLUMNS = ("step", "t", "dt", "U", "F_T", "F_N", "N_sum", "ratio", "ell", "ell_inst", "n_stuck", "n_lifted",
+                   "max_slip_rate", "work_in", "elastic", "kinetic", "viscous", "friction", "numerical",
+                   "momentum_x", "force_balance", "in_event", "cycle", "wall")
+
+
 @dataclass
 class Cycle:
     start_step: int
@@ -90,10 +96,7 @@ class Observer:
         self._xt_event: list[bool] = []
         self._xt_row_bytes = self.nb * (4 * 8 + 2) + 8
         self._n_rec = 0
-        self.hist: dict[str, list] = {k: [] for k in (
-            "step", "t", "dt", "U", "F_T", "F_N", "N_sum", "ratio", "ell", "ell_inst", "n_stuck", "n_lifted",
-            "max_slip_rate", "work_in", "elastic", "kinetic", "viscous", "friction", "numerical",
-            "momentum_x", "force_balance", "in_event", "cycle", "wall")}
+        self._rows: list[tuple] = []       # history rows, in the order of HISTORY_COLUMNS
         self._wall0 = time.perf_counter()
         self.iface: dict[str, list] = {k: [] for k in ("t", "slip", "slip_rate", "tau", "p", "stuck", "lifted")}
         self.cycles: list[Cycle] = []
@@ -135,7 +138,8 @@ class Observer:
         if "force_residual" in ex:      # a chunk of explicit steps: its own impulse balance
             force_res = ex["force_residual"]
         elif "momentum_rate" in ex:     # d/dt of the x-momentum as the integrator discretises it
-            force_res = s.F_T + float(np.sum(s.f_base)) - ex["momentum_rate"]
+            f_sum = ex["f_sum"] if "f_sum" in ex else float(np.sum(s.f_base))
+            force_res = s.F_T + f_sum - ex["momentum_rate"]
         else:
             force_res = s.F_T + float(np.sum(s.f_base)) - dmom
         self.max_force_residual = max(self.max_force_residual, abs(force_res))
@@ -157,7 +161,7 @@ class Observer:
             self.slipped |= ex.get("slipped_any", unstuck)
         ell = _front(self.slipped, self.x, self.L) if pushing else 0.0
         ell_inst = _front(unstuck, self.x, self.L)
-        vmax = ex.get("max_slip_rate", float(np.max(np.abs(s.v_base), initial=0.0)))
+        vmax = ex["max_slip_rate"] if "max_slip_rate" in ex else float(np.max(np.abs(s.v_base), initial=0.0))
         if pushing:
             cyc = self.cycles[-1]
             if "F_T_max" in ex and ex["F_T_max"] / self.F_N > max(cyc.peak_ratio, ratio):
@@ -213,19 +217,14 @@ class Observer:
             u, v = s.u, s.v
             Ku = ex.get("Ku")
             el = 0.5 * float(u @ (Ku if Ku is not None else ops.K @ u))
-            ke = 0.5 * float(v @ (ops.m * v))
-            h = self.hist
-            for k, val in (("step", s.step), ("t", s.t), ("dt", s.dt), ("U", s.U), ("F_T", s.F_T),
-                           ("F_N", s.P * self.L), ("N_sum", float(np.sum(s.N_base))), ("ratio", ratio),
-                           ("ell", ell), ("ell_inst", ell_inst), ("n_stuck", int(np.count_nonzero(~unstuck))),
-                           ("n_lifted", int(np.count_nonzero(s.state == 2))),
-                           ("max_slip_rate", vmax), ("work_in", W["rod"] + W["top"]), ("elastic", el),
-                           ("kinetic", ke), ("viscous", W["viscous"]), ("friction", W["friction"]),
-                           ("numerical", W["numerical"]), ("momentum_x", s.momentum_x),
-                           ("force_balance", force_res), ("in_event", int(self.in_event)),
-                           ("cycle", max(len(self.cycles) - 1, 0)),
-                           ("wall", time.perf_counter() - self._wall0)):
-                h[k].append(val)
+            ke = 0.5 * float((ops.m * v) @ v)
+            n_unstuck = int(np.count_nonzero(unstuck))
+            self._rows.append((
+                s.step, s.t, s.dt, s.U, s.F_T, s.P * self.L,
+                ex["N_sum"] if "N_sum" in ex else float(np.sum(s.N_base)), ratio, ell, ell_inst,
+                self.nb - n_unstuck, int(np.count_nonzero(s.state == 2)), vmax, W["rod"] + W["top"], el, ke,
+                W["viscous"], W["friction"], W["numerical"], s.momentum_x, force_res, int(self.in_event),
+                max(len(self.cycles) - 1, 0), time.perf_counter() - self._wall0))
             self._n_rec += 1
         stride = self.xt_every * self._xt_stride
         if (self.n_steps % self.every == 0 and self._n_rec % stride == 0) or self.new_events:
@@ -240,6 +239,12 @@ class Observer:
             fi["lifted"].append(s.state == 2)
             if len(fi["t"]) * self._xt_row_bytes > self.xt_max_bytes:
                 self._thin_xt()
+
+    @property
+    def hist(self) -> dict[str, list]:
+        """The history as columns (lists), keyed by :data:`HISTORY_COLUMNS`."""
+        cols = list(zip(*self._rows)) if self._rows else [()] * len(HISTORY_COLUMNS)
+        return {k: list(c) for k, c in zip(HISTORY_COLUMNS, cols)}
 
     def _thin_xt(self) -> None:
         """Drop every other x-t row that was not recorded at an event; double the stride."""

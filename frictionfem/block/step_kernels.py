@@ -99,9 +99,10 @@ def bdf2_update(dt, U1, vF, vP, b, d, F, P, apf_ptr, apf_idx, apf_dat, app_ptr, 
 def bdf2_budget(dt, P1, u, u1, v, v1, v_prev, b, Kd, Ku1, R, m, m_x, f_top, F, P, rod_x, rod_locP,
                 base_x, base_z, b_loc, bz_loc, f, N, state0, state1, vb0):
     """Energy increments, x-momentum rate and step-control measures of a BDF2 step:
-    (dW_rod, dW_top, dD_visc, dD_fric, mom_rate, vb, vmax, dvb, nswitch, all0, all1), with
-    vmax = max(|v_b,0|, |v_b,1|), dvb = max |v_b,1 − v_b,0|, nswitch the nodes that changed
-    state, all0/all1 whether every base node slipped before/after."""
+    (dW_rod, dW_top, dD_visc, dD_fric, mom_rate, vb, vmax, dvb, nswitch, all0, all1, f_sum,
+    N_sum, vb_max), with vmax = max(|v_b,0|, |v_b,1|), dvb = max |v_b,1 − v_b,0|, nswitch the
+    nodes that changed state, all0/all1 whether every base node slipped before/after, the sums
+    of the base friction and normal forces and vb_max = max |v_b,1| (for the observables)."""
     n = u.size
     a1 = -2.0 / dt
     a2 = 0.5 / dt
@@ -148,4 +149,12 @@ def bdf2_budget(dt, P1, u, u1, v, v1, v_prev, b, Kd, Ku1, R, m, m_x, f_top, F, P
             all0 = False
         if state1[j] == 0:
             all1 = False
-    return dW_rod, dW_top, dD_visc, dD_fric, mom, vb, vmax, dvb, nswitch, all0, all1
+    f_sum = 0.0
+    N_sum = 0.0
+    vb_max = 0.0
+    for j in range(nb):
+        f_sum += f[j]
+        N_sum += N[j]
+        vb_max = max(vb_max, abs(vb[j]))
+    return (dW_rod, dW_top, dD_visc, dD_fric, mom, vb, vmax, dvb, nswitch, all0, all1, f_sum, N_sum,
+            vb_max)

@@ -73,7 +73,9 @@ class Loading:
         return 2.0 * self.preload_time
 
     def pressure(self, t: float) -> float:
-        return self.P_ext * float(smoothstep(t / self.preload_time))
+        # the scalar smoothstep (numpy's costs ~10 µs a call, a tenth of a small step)
+        q = min(max(t / self.preload_time, 0.0), 1.0)
+        return self.P_ext * q * q * (3.0 - 2.0 * q)
 
     def U(self, t: float) -> float:
         return ramp_displacement(t - self.t_push, self.V, self.ramp_time)
@@ -337,14 +339,16 @@ class ImplicitStepper:
                                      app.indptr, app.indices, app.data, ops.rod_x, self.rod_locP, ops.base_z,
                                      sol.contact, self.unilateral)
         Ku1 = a["K"] @ u1
-        (dW_rod, dW_top, dD_visc, dD_fric, mom_rate, vb, vmax, dvb, nswitch, all0, all1) = bdf2_budget(
+        (dW_rod, dW_top, dD_visc, dD_fric, mom_rate, vb, vmax, dvb, nswitch, all0, all1, f_sum, N_sum,
+         vb_max) = bdf2_budget(
             dt, P1, u, u1, v, v1, v_prev, b, Kd, Ku1, R, ops.m, self.m_x, ops.f_top, self.F, self.P,
             ops.rod_x, self.rod_locP, ops.base_x, ops.base_z, self.b_loc, self.bz_loc, sol.f, sol.N,
             s0, sol.state, v0)
         return dict(t=t1, dt=dt, u=u1, v=v1, U=U1, F_T=F_T, P=P1, f=sol.f, N=sol.N, vb=vb, mom_rate=mom_rate,
                     s=sol.state, it=sol.iterations, Ku=Ku1, dW_rod=dW_rod, dW_top=dW_top,
                     dD_visc=dD_visc, dD_fric=dD_fric, dD_num=0.0,
-                    control=(vmax, dvb, nswitch, all0, all1))
+                    control=(vmax, dvb, nswitch, all0, all1),
+                    sums={"f_sum": f_sum, "N_sum": N_sum, "max_slip_rate": vb_max})
 
     def run(self, t_end=math.inf):
         ops, cfg = self.ops, self.cfg
@@ -436,7 +440,7 @@ class ImplicitStepper:
                             dD_fric=r["dD_fric"], dD_num=r["dD_num"],
                             momentum_x=float(self.m_x @ v),
                             iterations=r["it"], rejected=rejected,
-                            extra={"momentum_rate": r["mom_rate"], "Ku": Ku})
+                            extra={"momentum_rate": r["mom_rate"], "Ku": Ku, **r.get("sums", {})})
             rejected = 0
             # grow after a few easy steps in a row
             easy = easy + 1 if (q < 0.5 and nswitch <= self.max_switch // 2) else 0
