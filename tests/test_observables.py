@@ -116,3 +116,22 @@ def test_xt_arrays_thinned_to_their_memory_cap_keeping_event_rows():
     # the rows kept are the rows recorded
     i = np.searchsorted(t_full, t_cap)
     assert np.array_equal(np.asarray(full.iface["stuck"])[i], np.asarray(capped.iface["stuck"]))
+
+
+def test_ell_c_is_nan_when_the_trailing_node_never_sticks_in_a_cycle():
+    """After a bulk slip the trailing node may keep creeping until the next one (seen at
+    H/20 and H/40 in the reference model): that cycle has no front from a stuck edge, so its
+    ℓ_c must be NaN (not 0), while μ_M is still its peak."""
+    obs = Observer(_ops(), _cfg(), t_push=0.0)
+    z = [0] * NB
+    seq = [(0.10, z), (0.15, [1, 0, 0, 0, 0, 0, 0, 0, 0]), (0.20, [1, 1, 1, 0, 0, 0, 0, 0, 0]),
+           (0.30, [1] * NB), (0.20, [1] * NB),
+           # the event ends with the trailing node still slipping, and it never sticks again
+           (0.15, [1, 1, 0, 0, 0, 0, 0, 0, 0]), (0.18, [1, 0, 0, 0, 0, 0, 0, 0, 0]),
+           (0.22, [1, 1, 1, 1, 0, 0, 0, 0, 0]), (0.26, [1] * NB), (0.13, [1, 0, 0, 0, 0, 0, 0, 0, 0])]
+    for k, (r, u) in enumerate(seq):
+        obs.observe(_step(k + 1, float(k + 1), r, u))
+    s = obs.summary()
+    assert s["mu_M"] == pytest.approx([0.30, 0.26])
+    assert s["ell_c"][0] == pytest.approx(0.5 * (X[2] + X[3]))
+    assert np.isnan(s["ell_c"][1]) and np.isnan(s["ell_c_two_line"][1])

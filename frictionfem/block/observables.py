@@ -32,6 +32,8 @@ arrested precursor
     ``two_line``: Katano's construction — ℓ/L against F_T/F_N over the loading part of
     the cycle fitted by two straight lines (least squares over every breakpoint); ℓ_c is ℓ at
     their intersection.
+    Both are NaN for a cycle in which the trailing node never stuck (after a bulk slip it
+    can keep creeping up to the next one): there is no stuck edge for a front to grow from.
 energy budget
     work in by the rod and by the top pressure; elastic ½uᵀKu and kinetic ½vᵀMv energies;
     viscous and frictional dissipation; the integrator's own numerical dissipation (zero for
@@ -68,6 +70,7 @@ class Cycle:
     event_start_t: float = math.nan
     event_end_t: float = math.nan
     ell_qs: float = math.nan          # last quasi-static ℓ before the fast front
+    armed: bool = False               # the trailing node was stuck at some step of the cycle
     ratio_hist: list = field(default_factory=list)
     ell_hist: list = field(default_factory=list)
 
@@ -159,6 +162,7 @@ class Observer:
             self.slipped[:] = False
         if pushing and self.armed:
             self.slipped |= ex.get("slipped_any", unstuck)
+            self.cycles[-1].armed = True
         ell = _front(self.slipped, self.x, self.L) if pushing else 0.0
         ell_inst = _front(unstuck, self.x, self.L)
         vmax = ex["max_slip_rate"] if "max_slip_rate" in ex else float(np.max(np.abs(s.v_base), initial=0.0))
@@ -189,7 +193,7 @@ class Observer:
             if not self.in_event and bulk_now:
                 self.in_event = True
                 cyc.event_start_t = s.t
-                if math.isnan(cyc.ell_qs):
+                if math.isnan(cyc.ell_qs) and cyc.armed:
                     cyc.ell_qs = ell
                 self.events.append({"start_t": s.t, "start_U": s.U, "end_t": math.nan, "end_U": math.nan,
                                     "ratio_at_start": ratio})
