@@ -119,6 +119,29 @@ def test_spd_factorisation_solves(band_fraction):
     assert np.allclose(A @ x, b, atol=1e-10)
 
 
+@pytest.mark.parametrize("n", [300, 301, 7])
+def test_blocked_banded_solve_many_solves_every_column(n):
+    """BandedCholesky.solve_many (block products, used for the base condensation) solves
+    A X = B for every column, including unit vectors whose leading zero rows it skips and a
+    size that is not a multiple of the block, and n smaller than one block."""
+    import scipy.sparse as sp
+
+    from frictionfem.block.linsolve import BandedCholesky
+    rng = np.random.default_rng(2)
+    bw = min(7, n - 1)
+    B = sp.diags([rng.uniform(-1, 1, n - k) for k in range(1, bw + 1)], list(range(1, bw + 1)), shape=(n, n))
+    A = (B + B.T + sp.eye(n) * (2 * bw + 1)).tocsr()
+    chol = BandedCholesky(A)
+    rhs = rng.normal(size=(n, 5))
+    rhs[: n // 2, 2] = 0.0                      # a column with leading zeros
+    E = np.zeros((n, 3))
+    E[[n - 1, n // 2, 3 % n], [0, 1, 2]] = 1.0  # unit vectors, late first
+    for R in (rhs, E):
+        X = chol.solve_many(R)
+        assert np.abs(A @ X - R).max() < 1e-12 * np.abs(R).max() * (2 * bw + 1)
+        assert np.allclose(X, chol.solve(R), rtol=0, atol=1e-13)
+
+
 def test_two_line_fit_recovers_a_kink():
     from frictionfem.fronts import two_line_fit
     x = np.linspace(0.1, 0.35, 80)

@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
+from scipy.linalg.blas import dtrsm
 from scipy.linalg.lapack import dpbtrs
 import scipy.sparse.linalg as spla
 
@@ -34,6 +35,54 @@ class BandedCholesky:
         if info != 0:
             raise ValueError(f"pbtrs failed (info = {info})")
         return x
+
+
+    def dense_blocks(self):
+        """The factor as a block bidiagonal matrix of dense blocks of the band's width:
+        (starts, diagonal blocks L_kk, sub-diagonal blocks L_k,k−1)."""
+        w = max(self.bandwidth, 1)
+        n = self.cb.shape[1]
+        starts = list(range(0, n, w)) + [n]
+        diag, sub = [], []
+        for k in range(len(starts) - 1):
+            r0, r1 = starts[k], starts[k + 1]
+            for c0, c1, out in ((r0, r1, diag), (starts[k - 1], r0, sub) if k else (0, 0, sub)):
+                i = np.arange(r0, r1)[:, None]
+                j = np.arange(c0, c1)[None, :]
+                off = i - j
+                ok = (off >= 0) & (off <= self.bandwidth)
+                blk = np.zeros((r1 - r0, c1 - c0))
+                blk[ok] = self.cb[off[ok], np.broadcast_to(j, off.shape)[ok]]
+                out.append(blk)
+        return starts, diag, sub
+
+    def solve_many(self, B: np.ndarray, blocks=None) -> np.ndarray:
+        """A⁻¹B for many right-hand sides at once, by blocks (matrix products and triangular
+        solves with all columns together).  LAPACK's pbtrs solves column by column and so
+        streams the whole factor from memory once per column; this streams it twice in all
+        (measured at L/H = 16, H/40: ~5× faster for the base condensation).  Leading zero
+        rows of B (unit vectors of late DOFs) are skipped in the forward sweep."""
+        starts, diag, sub = blocks if blocks is not None else self.dense_blocks()
+        X = np.array(B, dtype=float, order="C", copy=True)
+        nz = np.flatnonzero(np.any(X != 0.0, axis=1))
+        if nz.size == 0:
+            return X
+        K = len(starts) - 1
+        k0 = int(np.searchsorted(starts, nz[0], side="right")) - 1
+        for k in range(k0, K):                       # L Y = B
+            r0, r1 = starts[k], starts[k + 1]
+            Xk = X[r0:r1]
+            if k > k0:
+                Xk -= sub[k] @ X[starts[k - 1]:r0]
+            # Xkᵀ ← Xkᵀ L_kk⁻ᵀ  (Xkᵀ is Fortran-ordered: no copy)
+            X[r0:r1] = dtrsm(1.0, diag[k], Xk.T, side=1, lower=1, trans_a=1, overwrite_b=1).T
+        for k in range(K - 1, -1, -1):               # Lᵀ X = Y
+            r0, r1 = starts[k], starts[k + 1]
+            Xk = X[r0:r1]
+            if k < K - 1:
+                Xk -= sub[k + 1].T @ X[r1:starts[k + 2]]
+            X[r0:r1] = dtrsm(1.0, diag[k], Xk.T, side=1, lower=1, trans_a=0, overwrite_b=1).T
+        return X
 
 
 class SparseLU:

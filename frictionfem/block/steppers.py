@@ -131,6 +131,9 @@ class ImplicitStepper:
     # keep A⁻¹E for the trial velocities only when it is small: reading a dense X costs more
     # than a banded back-substitution once it passes a few MB (measured at H/40)
     max_dense_bytes = 4 * 2 ** 20
+    # the base condensation solves for the base unit vectors in column blocks of at most this
+    # size (two such arrays live at once): 64 MB keeps L/H = 16 at H/40 to 160 columns a block
+    condense_bytes = 64 * 2 ** 20
 
     def __init__(self, ops, cfg, loading: Loading):
         self.ops, self.cfg, self.loading = ops, cfg, loading
@@ -197,21 +200,25 @@ class ImplicitStepper:
         bl = np.concatenate([self.b_loc, self.bz_loc])
         nbl = bl.size
         # G2 = Eᵀ A⁻¹ E, the base block of A⁻¹, from back-substitutions of the unit vectors of
-        # the base DOFs; in column blocks, so the transient stays below ~max_dense_bytes·4
-        # even for long blocks (A⁻¹E in full is ndof × 2n_base: 0.5 GB at L/H = 16, H/40)
+        # the base DOFs; in column blocks, so the transient stays below 2·condense_bytes even
+        # for long blocks (A⁻¹E in full is ndof × 2n_base: 0.5 GB at L/H = 16, H/40)
         keep = self.F.size * nbl * 8 <= self.max_dense_bytes
         X = np.zeros((self.F.size, nbl)) if keep else None
         G2 = np.empty((nbl, nbl))
-        width = max(1, min(nbl, (4 * self.max_dense_bytes) // (8 * self.F.size)))
+        width = max(1, min(nbl, self.condense_bytes // (8 * self.F.size)))
+        # banded factor: all columns of a block at once (matrix products instead of LAPACK's
+        # column-by-column pbtrs, which streams the whole factor once per column)
+        blocks = lu.dense_blocks() if hasattr(lu, "solve_many") else None
         for j0 in range(0, nbl, width):
             j1 = min(nbl, j0 + width)
             Eb = np.zeros((self.F.size, j1 - j0))
             Eb[bl[j0:j1], np.arange(j1 - j0)] = 1.0
-            Xb = lu.solve(Eb)
+            Xb = lu.solve_many(Eb, blocks) if blocks is not None else lu.solve(Eb)
             G2[:, j0:j1] = Xb[bl, :]
             if keep:
                 X[:, j0:j1] = Xb
             del Eb, Xb
+        del blocks
         APF = A[self.P][:, self.F].tocsr()
         APP = A[self.P][:, self.P].tocsr()
         G2 = 0.5 * (G2 + G2.T)
