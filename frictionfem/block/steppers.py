@@ -21,9 +21,14 @@ factorised once per step size of the ladder Δt = dt_max·2⁻ᵏ and reused.
     switches; θ > ½ damps that and adds a numerical viscosity ≈ (θ−½)Δt K, reported in the
     energy budget as ``numerical`` (exact discrete identity).
 
-Per step: the base velocities with no base forces (Xᵀb with X = A⁻¹E kept per level), the
-condensed stick/slip/contact solve on the base nodes (:mod:`.interface`, exact stick), one
-back-substitution.  Stick means v₁ = 0 at that node; contact means u_z,1 = 0.
+Per step: the base velocities with no base forces (one back-substitution, or Xᵀb with
+X = A⁻¹E kept per level when X is small), the condensed stick/slip/contact solve on the base
+nodes (:mod:`.interface`, exact stick), one back-substitution for the whole field.  Stick
+means v₁ = 0 at that node; contact means u_z,1 = 0.  The O(ndof) vector work of a BDF2 step
+around the two solves runs in compiled passes (:mod:`.step_kernels`).  Per level of the
+ladder: one banded Cholesky factorisation and the base condensation S = (EᵀA⁻¹E)⁻¹, the
+latter by blocked solves for all base unit vectors at once
+(:meth:`.linsolve.BandedCholesky.solve_many`).
 
 Step-size control: a step is rejected and halved when F_T/F_N changed by more than
 rtol·μ_S (``sliding_ratio_factor`` = 10 times that while the whole base slides: the peak is
