@@ -96,7 +96,38 @@ def bench_a(quick):
     print(f"   implicit: wall {wi:8.2f} s   steps {si['n_steps']:9d}                   mu_M_first {si['mu_M_first']:.5f}")
     print(f"   mu_M difference {100 * dmu:.2f} %   speed ratio explicit/implicit = {we / wi:.1f}x"
           + ("" if dmu <= 0.01 else "   (WARNING: mu_M differ by more than 1 %: the ratio is not at equal accuracy)"))
+    # the published explicit runs used Δt ≈ 1e-6 (PHYSICS.md), far below the stable step used
+    # above: time the same compiled kernel at that step over a short window and project
+    dt_pub = 1e-6
+    cfl_pub = dt_pub / (se["dt"] / cfl_of(small))       # dt = cfl × the stable step
+    if cfl_pub < 1.0:
+        per_pub = explicit_step_seconds(small + [f"solver.cfl={cfl_pub:.6g}"], n_steps=10000 if quick else 200000)
+        proj = se["n_substeps"] * (se["dt"] / dt_pub) * per_pub
+        print(f"   published step dt = {dt_pub:g}: explicit kernel {1e6 * per_pub:.1f} us/step (stable step: "
+              f"{1e6 * we / se['n_substeps']:.1f}); projected explicit time to the first slip {proj:.0f} s = "
+              f"{proj / wi:.0f}x the implicit run (projected from the measured step cost, not run)")
     return we / wi
+
+
+def cfl_of(sets):
+    return load_config(MODEL, QUIET + sets).solver.cfl
+
+
+def explicit_step_seconds(sets, n_steps):
+    """Wall seconds per step of the explicit kernel over about n_steps steps (after the first
+    chunk, which may include compilation)."""
+    from frictionfem.block.operators import build_operators
+    from frictionfem.block.steppers import ExplicitStepper, Loading
+    cfg = load_config(MODEL, QUIET + sets + ["solver.integrator=explicit"])
+    ops = build_operators(cfg)
+    st = ExplicitStepper(ops, cfg, Loading(cfg.loading.P_ext, cfg.loading.V, cfg.loading.preload_time,
+                                           cfg.loading.ramp_time))
+    gen = st.run()
+    next(gen)
+    n0, t0 = st.n_substeps, time.perf_counter()
+    while st.n_substeps - n0 < n_steps:
+        next(gen)
+    return (time.perf_counter() - t0) / (st.n_substeps - n0)
 
 
 def second_cycle(res):
