@@ -565,6 +565,10 @@ class Solver(_Section):
     adaptive : bool
         Implicit integrator: adapt the step; ``false`` runs at the constant step ``dt_max``
         (no rejections; a plain reference for the adaptive default).
+    resolve_fronts : bool
+        Implicit integrator: cap the step at a quarter of the shear-wave transit time of one
+        element (``dt_front``).  μ_M converged in the time step needs it at the reference
+        parameters (README, "Accuracy"); about ten times more steps.
     rtol : float
         Adaptive step tolerance, ``0 < rtol < 1``.
     friction_tol : float
@@ -590,6 +594,10 @@ class Solver(_Section):
     dt_min: float = _float(1e-6, "smallest time step", gt=0.0, allowed="0 < dt_min < solver.dt_max")
     adaptive: bool = _bool(
         True, "implicit: adapt the step (false = every step is solver.dt_max, no step control: a reference run)"
+    )
+    resolve_fronts: bool = _bool(
+        False, "implicit: cap the step at dt_front (a quarter of one element's shear-wave transit time): "
+        "mu_M converged in the time step, ~10x more steps"
     )
     rtol: float = _float(5e-4, "adaptive step tolerance (F_T/F_N may change by rtol·mu_S per step)", gt=0.0, lt=1.0)
     friction_tol: float = _float(1e-10, "stick/slip solve tolerance", gt=0.0, lt=1e-2)

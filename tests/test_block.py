@@ -274,3 +274,21 @@ def test_compiled_bdf2_step_equals_the_numpy_step():
         if "all" in seen and n_slip < nb // 2:
             break
     assert seen == {"stuck", "part", "all"} and compared[0] > 100
+
+
+def test_resolve_fronts_caps_every_step_at_dt_front():
+    """solver.resolve_fronts caps the implicit step at a quarter of one element's shear-wave
+    transit time (and the adaptive ladder below it still works): every recorded step obeys
+    it, some steps are cut further, and μ_M of the first slip stays within 1 % of the
+    default run on a case where the default is converged (L/H = 2, H/10)."""
+    from frictionfem.block.steppers import ImplicitStepper, Loading
+    base = ["geometry.L=2", "mesh.element_size=0.1", "loading.n_slip_events=1"]
+    cfg = cfg_of(*base, "solver.resolve_fronts=true")
+    ops = build_operators(cfg)
+    dt_front = ImplicitStepper(ops, cfg, Loading(0.006, 1e-4, 5, 5)).dt_front
+    capped = simulate(cfg)
+    dts = capped.history["dt"]
+    assert dts.max() <= dt_front * (1 + 1e-12) and dts.min() < 0.99 * dt_front
+    default = simulate(cfg_of(*base)).summary
+    assert capped.summary["n_steps"] > 2 * default["n_steps"]
+    assert capped.summary["mu_M_first"] == pytest.approx(default["mu_M_first"], rel=0.01)

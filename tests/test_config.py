@@ -57,6 +57,7 @@ EXPECTED_DEFAULTS = {
         "dt_max": 2.0,
         "dt_min": 1e-6,
         "adaptive": True,
+        "resolve_fronts": False,
         "rtol": 5e-4,
         "friction_tol": 1e-10,
         "max_iter": 100,
@@ -597,6 +598,7 @@ _PLAUSIBLE = {
         "blas_threads": st.integers(1, 4),
         "max_steps": st.integers(1, 10**9),
         "adaptive": st.booleans(),
+        "resolve_fronts": st.booleans(),
     },
     "output": {
         "dir": st.text(max_size=8),
