@@ -51,7 +51,9 @@ def profile(cfg) -> dict:
 def report(p: dict, t_bs: float) -> str:
     tm = p["timing"]
     steps = p["n_steps"]
-    vector = tm["step_total"] - tm["solve"] - tm["interface"]
+    # step_total includes the factorisation and condensation of each new ladder level (they
+    # happen inside the first step at that size): take them out, they have their own rows
+    vector = tm["step_total"] - tm["solve"] - tm["interface"] - tm["factorise"] - tm["condense"]
     rows = [
         ("assembly (operators)", tm["assembly"]),
         ("factorisation", tm["factorise"]),
@@ -76,7 +78,9 @@ def report(p: dict, t_bs: float) -> str:
               f"per accepted step: {1e3 * tm['step_total'] / steps:.3f} ms = "
               f"{tm['step_total'] / steps / t_bs:.2f} back-substitutions "
               f"(floor 2; with observables and output "
-              f"{(tm['step_total'] + tm['observables'] + tm['output']) / steps / t_bs:.2f})"]
+              f"{(tm['step_total'] + tm['observables'] + tm['output']) / steps / t_bs:.2f}; without the "
+              f"factorisations and condensations of new step sizes "
+              f"{(tm['step_total'] - tm['factorise'] - tm['condense']) / steps / t_bs:.2f})"]
     return "\n".join(lines)
 
 
