@@ -55,8 +55,7 @@ def backsub_seconds(cfg, repeat: int = 30) -> float:
     from frictionfem.block.operators import build_operators
     from frictionfem.block.steppers import ImplicitStepper, Loading
     ops = build_operators(cfg)
-    st = ImplicitStepper(ops, cfg, Loading(cfg.loading.P_ext, cfg.loading.V, cfg.loading.preload_time,
-                                           cfg.loading.ramp_time))
+    st = ImplicitStepper(ops, cfg, Loading.from_config(cfg))
     lu = st.level(0)["lu"]
     b = np.random.default_rng(0).normal(size=st.F.size)
     lu.solve(b)
@@ -120,8 +119,7 @@ def explicit_step_seconds(sets, n_steps):
     from frictionfem.block.steppers import ExplicitStepper, Loading
     cfg = load_config(MODEL, QUIET + sets + ["solver.integrator=explicit"])
     ops = build_operators(cfg)
-    st = ExplicitStepper(ops, cfg, Loading(cfg.loading.P_ext, cfg.loading.V, cfg.loading.preload_time,
-                                           cfg.loading.ramp_time))
+    st = ExplicitStepper(ops, cfg, Loading.from_config(cfg))
     gen = st.run()
     next(gen)
     n0, t0 = st.n_substeps, time.perf_counter()

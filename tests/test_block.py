@@ -238,7 +238,7 @@ def test_compiled_bdf2_step_equals_the_numpy_step():
     from frictionfem.block.steppers import ImplicitStepper, Loading
     cfg = cfg_of("geometry.L=2", "mesh.element_size=0.2", *FAST, "loading.P_ext=0.01")
     ops = build_operators(cfg)
-    ld = Loading(cfg.loading.P_ext, cfg.loading.V, cfg.loading.preload_time, cfg.loading.ramp_time)
+    ld = Loading.from_config(cfg)
     st = ImplicitStepper(ops, cfg, ld)
     nb = ops.base_x.size
     Fs = cfg.loading.P_ext * cfg.geometry.L
@@ -285,7 +285,7 @@ def test_resolve_fronts_caps_every_step_at_dt_front():
     base = ["geometry.L=2", "mesh.element_size=0.1", "loading.n_slip_events=1"]
     cfg = cfg_of(*base, "solver.resolve_fronts=true")
     ops = build_operators(cfg)
-    dt_front = ImplicitStepper(ops, cfg, Loading(0.006, 1e-4, 5, 5)).dt_front
+    dt_front = ImplicitStepper(ops, cfg, Loading.from_config(cfg)).dt_front
     capped = simulate(cfg)
     dts = capped.history["dt"]
     assert dts.max() <= dt_front * (1 + 1e-12) and dts.min() < 0.99 * dt_front

@@ -37,23 +37,25 @@ class BandedCholesky:
         return x
 
 
+    def _dense(self, r0: int, r1: int, c0: int, c1: int) -> np.ndarray:
+        """L[r0:r1, c0:c1] as a dense array, read from the band storage (L[j+i, j] = cb[i, j])."""
+        off = np.arange(r0, r1)[:, None] - np.arange(c0, c1)[None, :]
+        cols = np.broadcast_to(np.arange(c0, c1)[None, :], off.shape)
+        ok = (off >= 0) & (off <= self.bandwidth)
+        blk = np.zeros(off.shape)
+        blk[ok] = self.cb[off[ok], cols[ok]]
+        return blk
+
     def dense_blocks(self):
         """The factor as a block bidiagonal matrix of dense blocks of the band's width:
-        (starts, diagonal blocks L_kk, sub-diagonal blocks L_k,k−1)."""
+        (starts, diagonal blocks L_kk, sub-diagonal blocks L_k,k−1; the latter's entry 0 is
+        unused)."""
         w = max(self.bandwidth, 1)
         n = self.cb.shape[1]
         starts = list(range(0, n, w)) + [n]
-        diag, sub = [], []
-        for k in range(len(starts) - 1):
-            r0, r1 = starts[k], starts[k + 1]
-            for c0, c1, out in ((r0, r1, diag), (starts[k - 1], r0, sub) if k else (0, 0, sub)):
-                i = np.arange(r0, r1)[:, None]
-                j = np.arange(c0, c1)[None, :]
-                off = i - j
-                ok = (off >= 0) & (off <= self.bandwidth)
-                blk = np.zeros((r1 - r0, c1 - c0))
-                blk[ok] = self.cb[off[ok], np.broadcast_to(j, off.shape)[ok]]
-                out.append(blk)
+        K = len(starts) - 1
+        diag = [self._dense(starts[k], starts[k + 1], starts[k], starts[k + 1]) for k in range(K)]
+        sub = [None] + [self._dense(starts[k], starts[k + 1], starts[k - 1], starts[k]) for k in range(1, K)]
         return starts, diag, sub
 
     def solve_many(self, B: np.ndarray, blocks=None) -> np.ndarray:

@@ -107,7 +107,7 @@ def simulate(config, out=None, force: bool = False, progress: bool = False) -> R
     wall0 = time.perf_counter()
     ops = build_operators(cfg)
     t_assembly = time.perf_counter() - wall0
-    ld = Loading(cfg.loading.P_ext, cfg.loading.V, cfg.loading.preload_time, cfg.loading.ramp_time)
+    ld = Loading.from_config(cfg)
     if cfg.solver.integrator == "implicit":
         stepper = ImplicitStepper(ops, cfg, ld)
     else:

@@ -72,6 +72,12 @@ class Loading:
     preload_time: float
     ramp_time: float
 
+    @classmethod
+    def from_config(cls, cfg) -> "Loading":
+        """The time programme of a validated block config (its ``[loading]`` section)."""
+        ld = cfg.loading
+        return cls(ld.P_ext, ld.V, ld.preload_time, ld.ramp_time)
+
     @property
     def t_push(self) -> float:
         """Start of the push: the preload ramp plus an equal hold for viscous relaxation."""

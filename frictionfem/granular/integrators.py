@@ -186,17 +186,24 @@ def _rescale(X, f):
 
 
 @njit(cache=True)
+def _gear_predict(X, Xp):
+    """Gear's predictor: the Taylor (Pascal-triangle) shift of the six scaled derivatives,
+    Xp_i = Σ_{j ≥ i} C(j, i) X_j."""
+    for i in range(6):
+        Xp[i] = X[i]
+        binom = 1.0
+        for j in range(i + 1, 6):
+            binom = binom * j / (j - i)
+            Xp[i] += binom * X[j]
+
+
+@njit(cache=True)
 def _step(scheme, X, Xo, Xp, hs, q, qd, acc, h, ho, R, minv, ncode, npar, tcode, tpar, c, vs_prev):
     """One predict–evaluate–correct step of size hs (Xo receives the state at the step start);
     returns (F_n, F_s) of the evaluation.  The new history is left in ``ho`` (not committed)."""
     Xo[:] = X
     if scheme == 0:
-        for i in range(6):
-            Xp[i] = X[i]
-            binom = 1.0
-            for j in range(i + 1, 6):
-                binom = binom * j / (j - i)
-                Xp[i] += binom * X[j]
+        _gear_predict(X, Xp)
     else:
         Xp[0] = X[0] + X[1] + X[2]
         Xp[1] = X[1] + 2.0 * X[2]
@@ -441,12 +448,7 @@ def column_kernel(N, R, m, ncode, npar, gap, v0, dt, max_steps, c, v_end):
     X[2] = 0.5 * dt * dt * acc
     t = 0.0
     for k in range(max_steps):
-        for i in range(6):
-            Xp[i] = X[i]
-            binom = 1.0
-            for j in range(i + 1, 6):
-                binom = binom * j / (j - i)
-                Xp[i] += binom * X[j]
+        _gear_predict(X, Xp)
         for i in range(N):
             v[i] = Xp[1, i] / dt
         _column_accel(Xp[0], v, N, R, m, ncode, npar, h, ho, acc)

@@ -92,6 +92,33 @@ def _kind(i, n_free, n_wall_end):
 
 
 @njit(cache=True)
+def _pair_law(pl, gcoef, linear, meff, ri, rj):
+    """Per-pair normal-law parameters (k, γ) into pl[0], pl[1]: linear (one k, restitution
+    fixed by gcoef[1]) or Kuwabara–Kono (Hertz stiffness for the pair's radii)."""
+    if linear:
+        pl[0] = gcoef[0]
+        pl[1] = gcoef[1] * math.sqrt(gcoef[0] * meff)
+    else:
+        kh = gcoef[0] * math.sqrt(4.0 * ri * rj / (ri + rj))
+        pl[0] = kh
+        pl[1] = gcoef[1] * math.sqrt(meff * kh)
+
+
+@njit(cache=True)
+def _apply_pair(fx, fy, tq, r, i, j, fn, fs, nx, ny):
+    """Add the normal force fn and tangential force fs of contact (i, j) (normal n from i
+    to j) to both grains, and their torques."""
+    cfx = fn * nx + fs * ny
+    cfy = fn * ny - fs * nx
+    fx[j] += cfx
+    fy[j] += cfy
+    fx[i] -= cfx
+    fy[i] -= cfy
+    tq[i] += r[i] * fs
+    tq[j] += r[j] * fs
+
+
+@njit(cache=True)
 def _scan_row(i, x, y, r, n_free, n_wall_end, Lx, skin, head, nxt, cxs, cys, ncx, ncy, offs, out, pos, write):
     """Partners j > i of grain i within the cutoff (written to out[pos:] if ``write``); returns their number."""
     ki = _kind(i, n_free, n_wall_end)
@@ -299,14 +326,7 @@ def advance(nsteps, step0, dt, sample_every, x, y, vx, vy, w, ax, ay, aw, r, inv
                 ov = xi / (2.0 * min(r[i], r[j]))
                 if ov > maxov:
                     maxov = ov
-                meff = 1.0 / (inv_m[i] + inv_m[j])
-                if linear:
-                    pl[0] = gcoef[0]
-                    pl[1] = gcoef[1] * math.sqrt(gcoef[0] * meff)
-                else:
-                    kh = gcoef[0] * math.sqrt(4.0 * r[i] * r[j] / rs)
-                    pl[0] = kh
-                    pl[1] = gcoef[1] * math.sqrt(meff * kh)
+                _pair_law(pl, gcoef, linear, 1.0 / (inv_m[i] + inv_m[j]), r[i], r[j])
                 rvx = vpx[j] - vpx[i]
                 rvy = vpy[j] - vpy[i]
                 xid = -(rvx * nx + rvy * ny)
@@ -320,14 +340,7 @@ def advance(nsteps, step0, dt, sample_every, x, y, vx, vy, w, ax, ay, aw, r, inv
                 fs = tangential_force_kernel(tcode, tpar, vs, fn, dz, 0.0, hrow, hout)
                 for h in range(1, N_HISTORY):
                     hrow[h] = hout[h]
-                cfx = fn * nx + fs * ny
-                cfy = fn * ny - fs * nx
-                fx[j] += cfx
-                fy[j] += cfy
-                fx[i] -= cfx
-                fy[i] -= cfy
-                tq[i] += r[i] * fs
-                tq[j] += r[j] * fs
+                _apply_pair(fx, fy, tq, r, i, j, fn, fs, nx, ny)
         counters[2] += ncontact
         # kick (second half)
         ke = 0.0
@@ -409,14 +422,7 @@ def _initial_forces(x, y, vx, vy, w, ax, ay, aw, r, inv_m, inv_I, n_free, n_bott
             d = math.sqrt(d2)
             nx = dx / d
             ny = dy / d
-            meff = 1.0 / (inv_m[i] + inv_m[j])
-            if ncode == 0:
-                pl[0] = gcoef[0]
-                pl[1] = gcoef[1] * math.sqrt(gcoef[0] * meff)
-            else:
-                kh = gcoef[0] * math.sqrt(4.0 * r[i] * r[j] / rs)
-                pl[0] = kh
-                pl[1] = gcoef[1] * math.sqrt(meff * kh)
+            _pair_law(pl, gcoef, ncode == 0, 1.0 / (inv_m[i] + inv_m[j]), r[i], r[j])
             rvx = vx[j] - vx[i]
             rvy = vy[j] - vy[i]
             for h in range(N_HISTORY):
@@ -424,14 +430,7 @@ def _initial_forces(x, y, vx, vy, w, ax, ay, aw, r, inv_m, inv_I, n_free, n_bott
             fn = normal_force_kernel(ncode, pl, rs - d, -(rvx * nx + rvy * ny), hcopy, hout)
             vs = rvx * ny - rvy * nx + w[i] * r[i] + w[j] * r[j]
             fs = tangential_force_kernel(tcode, tpar, vs, fn, 0.0, 0.0, hcopy, hout)
-            cfx = fn * nx + fs * ny
-            cfy = fn * ny - fs * nx
-            fx[j] += cfx
-            fy[j] += cfy
-            fx[i] -= cfx
-            fy[i] -= cfy
-            tq[i] += r[i] * fs
-            tq[j] += r[j] * fs
+            _apply_pair(fx, fy, tq, r, i, j, fn, fs, nx, ny)
     for i in range(n_free):
         ax[i] = fx[i] * inv_m[i]
         ay[i] = fy[i] * inv_m[i] - gravity
