@@ -1,7 +1,7 @@
 """Benchmarks of the block solver, each measured in this one process (timings on a shared
 machine are noisy: only ratios measured side by side mean much).
 
-Run:  python studies/bench_block.py [--quick] [--only ref,a,b,c,d]
+Run:  python studies/bench_block.py [--quick] [--only ref,a,b,c,d,p]
 
 ref  the reference model (``models/otsuki2013_2d.toml``: L/H = 4, H/40, 3 stick-slip cycles)
      with the default implicit integrator: wall time and steps (target ≤ 20 s).
@@ -17,6 +17,9 @@ c    per-step cost of the reference run in units of one back-substitution of the
      final field).
 d    peak memory (resident set) of a run at L/H = 16, H/40 to its first bulk slip, in a
      fresh process (target < 2 GB).
+p    the case of a with the explicit scheme at the step the published runs used (Δt = 1e-6,
+     PHYSICS.md), run in full, not projected: wall time, μ_M_first and the ratio to the
+     implicit default timed in the same process (about 2 hours here; not in the default set).
 
 ``--quick`` shrinks every case (CI): the reference on H/20 to its first slip, a on H/10,
 b over H/5, H/10, d at L/H = 8, H/5.
@@ -105,6 +108,39 @@ def bench_a(quick):
         print(f"   published step dt = {dt_pub:g}: explicit kernel {1e6 * per_pub:.1f} us/step (stable step: "
               f"{1e6 * we / se['n_substeps']:.1f}); projected explicit time to the first slip {proj:.0f} s = "
               f"{proj / wi:.0f}x the implicit run (projected from the measured step cost, not run)")
+    return we / wi
+
+
+def bench_p(quick):
+    """The explicit scheme at the published step Δt = 1e-6, run to the first bulk slip."""
+    from frictionfem.block.operators import build_operators
+    from frictionfem.block.steppers import stable_dt
+    small = ["geometry.L=1", "mesh.element_size=" + ("0.1" if quick else "0.05"), "loading.n_slip_events=1"]
+    dt_pub = 1e-6
+    cfg = load_config(MODEL, QUIET + small)
+    dt_stable = stable_dt(build_operators(cfg))
+    cfl_pub = dt_pub / dt_stable
+    print("p. explicit at the published step dt = 1e-6 (cfl = %.4g of the stable %.4g), run in full; "
+          "L/H = 1, %s, to the first bulk slip" % (cfl_pub, dt_stable, "H/10" if quick else "H/20"))
+    if quick:
+        # CI: the same code path over a short window only (the full run takes hours)
+        small = small + ["loading.preload_time=0.05", "loading.U_max=1e-9", "loading.wave_check=off"]
+        print("   (quick: the code path over 0.35 time units only; no bulk slip, so no mu_M)")
+    timed(["geometry.L=0.5", "mesh.element_size=0.125", "solver.integrator=explicit", "loading.preload_time=0.05",
+           "loading.U_max=1e-9", "loading.wave_check=off"])
+    wi0, ri0 = timed(small)
+    sys.stdout.flush()
+    we, re_ = timed(small + ["solver.integrator=explicit", f"solver.cfl={cfl_pub:.10g}"])
+    wi1, ri1 = timed(small)
+    se, si = re_.summary, ri1.summary
+    wi = min(wi0, wi1)
+    dmu = abs(si["mu_M_first"] - se["mu_M_first"]) / se["mu_M_first"]
+    print(f"   explicit: wall {we:9.1f} s   steps {se['n_substeps']:10d} (dt = {se['dt']:.3g}, "
+          f"{1e6 * we / se['n_substeps']:.1f} us/step)   mu_M_first {se['mu_M_first']:.5f}")
+    print(f"   implicit: wall {wi0:.2f} s before, {wi1:.2f} s after   steps {si['n_steps']}   "
+          f"mu_M_first {si['mu_M_first']:.5f}")
+    print(f"   mu_M difference {100 * dmu:.2f} %   speed ratio explicit/implicit = {we / wi:.0f}x (measured)"
+          + ("" if dmu <= 0.01 else "   (WARNING: mu_M differ by more than 1 %)"))
     return we / wi
 
 
@@ -211,12 +247,12 @@ def bench_d(quick):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="small cases only (CI)")
-    ap.add_argument("--only", default="ref,a,b,c,d", help="comma-separated subset of ref,a,b,c,d")
+    ap.add_argument("--only", default="ref,a,b,c,d", help="comma-separated subset of ref,a,b,c,d,p")
     args = ap.parse_args(argv)
     which = set(args.only.split(","))
-    bad = which - {"ref", "a", "b", "c", "d"}
+    bad = which - {"ref", "a", "b", "c", "d", "p"}
     if bad:
-        ap.error(f"--only: unknown part(s) {sorted(bad)}; allowed: ref, a, b, c, d")
+        ap.error(f"--only: unknown part(s) {sorted(bad)}; allowed: ref, a, b, c, d, p")
     out = {}
     if "ref" in which or "c" in which:
         sets, w, s = bench_ref(args.quick)
@@ -229,6 +265,8 @@ def main(argv=None):
         out["b_exponent"] = bench_b(args.quick)
     if "d" in which:
         out["d_rss_mb"] = bench_d(args.quick)
+    if "p" in which:
+        out["p_ratio"] = bench_p(args.quick)
     return out
 
 

@@ -68,7 +68,8 @@ def test_points_table_and_hash():
     assert point_hash("block", sw.points[0].config) != h[0]
 
 
-@pytest.mark.parametrize("name, n", [("sweep_load.toml", 11), ("sweep_load_oned.toml", 18)])
+@pytest.mark.parametrize("name, n", [("sweep_load.toml", 11), ("sweep_load_oned.toml", 18),
+                                     ("sweep_reference_h40.toml", 12), ("sweep_accuracy_h20.toml", 12)])
 def test_shipped_sweep_files_validate(name, n):
     sw = load_sweep(ROOT / "models" / name)
     assert len(sw.points) == n and sw.out == Path("runs") / "sweeps" / Path(name).stem
