@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from frictionfem.block.interface import solve_contact_interface
+from frictionfem.block.interface import LOCKED_TWO_CYCLE, InterfaceNotConverged, solve_contact_interface
 from frictionfem.friction import dmu, local_slip_speed, mu
 
 P = dict(mu_S=0.38, mu_K=0.1, v_c=4.8e-4)
@@ -68,6 +68,30 @@ def test_contact_solve_stick_and_slip():
     # consistency with the stiffness relation
     F = np.concatenate([sol.f, sol.N])
     assert np.allclose(S @ (np.concatenate([sol.v, sol.vz]) - V_tr), F, atol=1e-12)
+
+
+def test_locked_stick_slip_cycle_is_reported_at_once():
+    """One node over its static threshold, with the velocity weakening at slip onset steeper
+    than the step's stiffness, |mu'(0)| N > S_xx (too long a step): Newton from rest reverses
+    the slip, so the node sticks, is over its threshold again, slips, ...  The solver must say
+    so after a few cycles (the stepper then halves the step), not spin to max_iter.  With
+    S_xx > |mu'(0)| N (a shorter step) the same overload converges to slip,
+    f = -mu(|v|) N sign(v), with the stiffness relation satisfied."""
+    weakening = (P["mu_S"] - P["mu_K"]) / P["v_c"]           # |mu'(0)| of the hyperbolic law, N = 1
+    for fac, ok in [(0.5, False), (0.9, False), (1.1, True), (10.0, True)]:
+        S = np.diag([fac * weakening, 1.0])
+        V_tr = np.array([-1.05 * P["mu_S"] / S[0, 0], -1.0])  # stuck force 1.05 mu_S N, N = 1
+        args = (V_tr, np.zeros(1), S, np.zeros(1), np.zeros(1, np.int8), "hyperbolic")
+        if not ok:
+            with pytest.raises(InterfaceNotConverged, match="two-cycle") as err:
+                solve_contact_interface(*args, max_iter=1000, **P)
+            assert err.value.iterations <= 2 * LOCKED_TWO_CYCLE
+            continue
+        sol = solve_contact_interface(*args, max_iter=1000, **P)
+        assert sol.state[0] == -1 and sol.v[0] < 0 and sol.N[0] == pytest.approx(1.0)
+        assert sol.f[0] == pytest.approx(mu(-sol.v[0], "hyperbolic", **P) * sol.N[0], rel=1e-9)
+        F = np.concatenate([sol.f, sol.N])
+        assert np.allclose(S @ (np.concatenate([sol.v, sol.vz]) - V_tr), F, atol=1e-12)
 
 
 def test_contact_solve_lift_off():

@@ -31,7 +31,19 @@ from .explicit_kernel import LAW_IDS
 
 
 class InterfaceNotConverged(RuntimeError):
-    """The stick/slip solve did not converge (the caller shortens the time step)."""
+    """The stick/slip solve did not converge (the caller shortens the time step).
+    ``iterations``: the Newton iterations spent before giving up."""
+
+    def __init__(self, message, iterations=0):
+        super().__init__(message)
+        self.iterations = iterations
+
+
+# an active set that alternates between the same two states this many outer iterations in a
+# row is locked: giving up at once costs what the remaining iterations up to max_iter would
+# (measured over L/H = 4, 8, 16 runs: solves that converge never repeat a two-cycle more than
+# once in a row; those that fail repeat it 70–98 times, until max_iter)
+LOCKED_TWO_CYCLE = 8
 
 
 class TensileContact(RuntimeError):
@@ -77,9 +89,12 @@ def solve_contact_interface(V_tr, vz_target, S, v0, state0, law, mu_S, mu_K, v_c
                  law_id, float(mu_S), float(mu_K), float(v_c), bool(unilateral), float(tol), int(max_iter))
     code, V, F, state, it = out
     if code == 1:
-        raise InterfaceNotConverged("Newton did not converge for a fixed contact/stick/slip set")
+        raise InterfaceNotConverged("Newton did not converge for a fixed contact/stick/slip set", it)
     if code == 2:
-        raise InterfaceNotConverged(f"contact/stick/slip set did not settle in {max_iter} iterations")
+        raise InterfaceNotConverged(f"contact/stick/slip set did not settle in {max_iter} iterations", it)
+    if code == 3:
+        raise InterfaceNotConverged("contact/stick/slip set locked in a two-cycle (the step is too long "
+                                    "for the velocity weakening)", it)
     n = vz_target.size
     return ContactSolution(f=F[:n].copy(), N=F[n:].copy(), v=V[:n].copy(), vz=V[n:].copy(), state=state,
                            contact=state != 2, iterations=int(it))
@@ -116,7 +131,7 @@ def _add_row(F, S, j, dv):
 def _solve(V_tr, vz_target, S, v0, state0, law, mu_S, mu_K, v_c, unilateral, tol, max_iter):
     """Compiled active-set Newton (see :func:`solve_contact_interface`).  Returns
     (code, V, F, state, iterations) with code 0 = converged, 1 = Newton failed, 2 = the set
-    did not settle."""
+    did not settle in max_iter, 3 = the set is locked in a two-cycle (LOCKED_TWO_CYCLE)."""
     n = vz_target.size
     s = np.zeros(n, np.int8)
     c = np.ones(n, np.bool_)
@@ -135,6 +150,7 @@ def _solve(V_tr, vz_target, S, v0, state0, law, mu_S, mu_K, v_c, unilateral, tol
     F = S @ (V - V_tr)
     seen = np.zeros(max_iter + 1, np.int64)
     nseen = 0
+    two_cycle = 0  # outer iterations in a row whose set equals the one two iterations back
     it = 0
     U = np.empty(2 * n, np.int64)
     rows = np.empty(2 * n, np.int64)
@@ -256,6 +272,9 @@ def _solve(V_tr, vz_target, S, v0, state0, law, mu_S, mu_K, v_c, unilateral, tol
                 repeated = True
         seen[nseen] = h
         nseen += 1
+        two_cycle = two_cycle + 1 if (nseen >= 3 and seen[nseen - 1] == seen[nseen - 3]) else 0
+        if two_cycle >= LOCKED_TWO_CYCLE:
+            return 3, V, F, s, it
         if repeated:
             # the set is cycling: change only the node that violates its law the most
             best, vbest = -1, -1.0
