@@ -46,10 +46,10 @@ MODEL = ROOT / "models" / "otsuki2013_2d.toml"
 QUIET = ["output.vtk=false", "output.plots=false"]
 
 
-def timed(sets):
+def timed(sets, progress=False):
     cfg = load_config(MODEL, QUIET + sets)
     t0 = time.perf_counter()
-    res = simulate(cfg)
+    res = simulate(cfg, progress=progress)
     return time.perf_counter() - t0, res
 
 
@@ -130,7 +130,7 @@ def bench_p(quick):
            "loading.U_max=1e-9", "loading.wave_check=off"])
     wi0, ri0 = timed(small)
     sys.stdout.flush()
-    we, re_ = timed(small + ["solver.integrator=explicit", f"solver.cfl={cfl_pub:.10g}"])
+    we, re_ = timed(small + ["solver.integrator=explicit", f"solver.cfl={cfl_pub:.10g}"], progress=not quick)
     wi1, ri1 = timed(small)
     se, si = re_.summary, ri1.summary
     wi = min(wi0, wi1)
