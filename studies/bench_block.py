@@ -82,13 +82,27 @@ def bench_ref(quick):
     return sets, w, s
 
 
+# the step of the published explicit runs (PHYSICS.md), far below the stable step
+DT_PUBLISHED = 1e-6
+# a run that ends within 0.35 time units (no bulk slip): for compiling and for code-path checks
+SHORT = ["loading.preload_time=0.05", "loading.U_max=1e-9", "loading.wave_check=off"]
+
+
+def case_a(quick):
+    """The case of parts a and p: L/H = 1, H/20 (H/10 with --quick), to the first bulk slip."""
+    return ["geometry.L=1", "mesh.element_size=" + ("0.1" if quick else "0.05"), "loading.n_slip_events=1"]
+
+
+def compile_explicit():
+    """Run a tiny explicit case so that numba's compilation is not counted in a timing."""
+    timed(["geometry.L=0.5", "mesh.element_size=0.125", "solver.integrator=explicit"] + SHORT)
+
+
 def bench_a(quick):
-    small = ["geometry.L=1", "mesh.element_size=" + ("0.1" if quick else "0.05"), "loading.n_slip_events=1"]
+    small = case_a(quick)
     print("a. explicit baseline against implicit, L/H = 1" + (", H/10" if quick else ", H/20")
           + ", to the first bulk slip")
-    # compile the explicit kernel first (numba), so that its time is not counted
-    timed(["geometry.L=0.5", "mesh.element_size=0.125", "solver.integrator=explicit", "loading.preload_time=0.05",
-           "loading.U_max=1e-9", "loading.wave_check=off"])
+    compile_explicit()
     we, re_ = timed(small + ["solver.integrator=explicit"])
     wi, ri = timed(small)
     se, si = re_.summary, ri.summary
@@ -98,9 +112,8 @@ def bench_a(quick):
     print(f"   implicit: wall {wi:8.2f} s   steps {si['n_steps']:9d}                   mu_M_first {si['mu_M_first']:.5f}")
     print(f"   mu_M difference {100 * dmu:.2f} %   speed ratio explicit/implicit = {we / wi:.1f}x"
           + ("" if dmu <= 0.01 else "   (WARNING: mu_M differ by more than 1 %: the ratio is not at equal accuracy)"))
-    # the published explicit runs used Δt ≈ 1e-6 (PHYSICS.md), far below the stable step used
-    # above: time the same compiled kernel at that step over a short window and project
-    dt_pub = 1e-6
+    # at the published step: time the same compiled kernel over a short window and project
+    dt_pub = DT_PUBLISHED
     cfl_pub = dt_pub / (se["dt"] / cfl_of(small))       # dt = cfl × the stable step
     if cfl_pub < 1.0:
         per_pub = explicit_step_seconds(small + [f"solver.cfl={cfl_pub:.6g}"], n_steps=10000 if quick else 200000)
@@ -115,19 +128,18 @@ def bench_p(quick):
     """The explicit scheme at the published step Δt = 1e-6, run to the first bulk slip."""
     from frictionfem.block.operators import build_operators
     from frictionfem.block.steppers import stable_dt
-    small = ["geometry.L=1", "mesh.element_size=" + ("0.1" if quick else "0.05"), "loading.n_slip_events=1"]
-    dt_pub = 1e-6
+    small = case_a(quick)
+    dt_pub = DT_PUBLISHED
     cfg = load_config(MODEL, QUIET + small)
     dt_stable = stable_dt(build_operators(cfg))
     cfl_pub = dt_pub / dt_stable
-    print("p. explicit at the published step dt = 1e-6 (cfl = %.4g of the stable %.4g), run in full; "
-          "L/H = 1, %s, to the first bulk slip" % (cfl_pub, dt_stable, "H/10" if quick else "H/20"))
+    print(f"p. explicit at the published step dt = {dt_pub:g} (cfl = {cfl_pub:.4g} of the stable {dt_stable:.4g}), "
+          f"run in full; L/H = 1, {'H/10' if quick else 'H/20'}, to the first bulk slip")
     if quick:
         # CI: the same code path over a short window only (the full run takes hours)
-        small = small + ["loading.preload_time=0.05", "loading.U_max=1e-9", "loading.wave_check=off"]
+        small = small + SHORT
         print("   (quick: the code path over 0.35 time units only; no bulk slip, so no mu_M)")
-    timed(["geometry.L=0.5", "mesh.element_size=0.125", "solver.integrator=explicit", "loading.preload_time=0.05",
-           "loading.U_max=1e-9", "loading.wave_check=off"])
+    compile_explicit()
     wi0, ri0 = timed(small)
     sys.stdout.flush()
     we, re_ = timed(small + ["solver.integrator=explicit", f"solver.cfl={cfl_pub:.10g}"], progress=not quick)

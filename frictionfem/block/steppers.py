@@ -177,7 +177,7 @@ class ImplicitStepper:
         # transit time of one element
         cs = math.sqrt(ops.mu / cfg.material.rho)
         self.dt_front = 0.25 * min(ops.L / ops.nx, ops.H / ops.nz) / cs
-        if getattr(s, "resolve_fronts", False):
+        if s.resolve_fronts:
             # converged μ_M needs the mesh-scale front dynamics resolved (README, "Accuracy")
             self.dt_max = min(self.dt_max, self.dt_front)
             self.dt_min = min(self.dt_min, 0.5 * self.dt_max)
