@@ -1,0 +1,33 @@
+"""Refactoring guard (issue 15), a pinned-output test and named as one.
+
+Every model's CLI command runs a small case and its summary must equal, to round-off, the one
+recorded from the code *before* the refactor (tests/data/refactor_guard.json, written by
+``python tests/refactor_guard_cases.py`` at commit 9c1288c).  It checks no physics: it says that
+moving code did not change what the code computes.  The physics is checked elsewhere, against
+exact solutions and limits.
+"""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from refactor_guard_cases import CASES, DATA, close, run_case
+
+RECORDED = json.loads(DATA.read_text())
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_outputs_equal_those_recorded_before_the_refactor(name, tmp_path):
+    new = run_case(name, tmp_path / name)
+    bad = close(new, RECORDED[name])
+    assert not bad, f"{name}: {len(bad)} differences, first: " + "; ".join(bad[:8])
+
+
+def test_the_guard_can_fail():
+    """The comparison flags a change in the 7th significant digit of a nested value."""
+    rec = RECORDED["block_implicit"]
+    changed = json.loads(json.dumps(rec))
+    changed["mu_M"][0] *= 1 + 1e-7
+    assert close(changed, rec) and not close(rec, rec)
