@@ -49,8 +49,8 @@ KEY_MODELS = {
     "oned": (".oned.config", None),
     "gw": (".asperity.config", "Units: any consistent set (heights and radii in one length unit, E* and the "
                                "shear strength in one stress unit)."),
-    "impact": (".granular.config", "Units: SI (m, kg, s, N)."),
-    "shear": (".granular.shear_config", "Units: lengths in the diameter unit, masses in a unit-diameter disk's, "
+    "impact": (".granular.impact.config", "Units: SI (m, kg, s, N)."),
+    "shear": (".granular.shear.config", "Units: lengths in the diameter unit, masses in a unit-diameter disk's, "
                                         "forces in k_n x length (docs/granular_shear.md)."),
 }
 
@@ -89,8 +89,8 @@ def run(
 
 
 from .asperity.cli import gw_command  # noqa: E402
-from .granular.cli import impact_command  # noqa: E402
-from .granular.shear_cli import shear_command  # noqa: E402
+from .granular.impact.cli import impact_command  # noqa: E402
+from .granular.shear.cli import shear_command  # noqa: E402
 from .oned.cli import oned_command  # noqa: E402
 from .sweep_cli import fit_command, sweep_command  # noqa: E402
 

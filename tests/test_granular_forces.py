@@ -16,8 +16,8 @@ from typer.testing import CliRunner
 
 from frictionfem.cli import app
 from frictionfem.granular import forces as F, theory as T
-from frictionfem.granular.config import ConfigError, load_config
-from frictionfem.granular.impact import Grains, binary_impact, braking_efficiency, column_restitution, normal_sweep
+from frictionfem.granular.impact.config import ConfigError, load_config
+from frictionfem.granular.impact.model import Grains, binary_impact, braking_efficiency, column_restitution, normal_sweep
 
 G = Grains()                       # R = 3 mm, m = 1.48e-4 kg, spheres
 M = G.m_eff
@@ -303,7 +303,7 @@ def test_config_refuses_bad_values_naming_the_key(sets, key):
 
 
 def test_config_hertz_with_cundall_strack_needs_an_absolute_k_s():
-    from frictionfem.granular.config import validate
+    from frictionfem.granular.impact.config import validate
     with pytest.raises(ConfigError, match="tangential.k_s"):
         validate({"normal": {"law": "hertz"}, "tangential": {"law": "cundall_strack"}})
     cfg = validate({"normal": {"law": "hertz"}, "tangential": {"law": "cundall_strack", "k_s": 9.43e4}})

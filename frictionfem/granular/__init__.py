@@ -6,7 +6,8 @@ docs/granular_forces.md.
 
 Python API::
 
-    from frictionfem.granular import forces, impact, theory
+    from frictionfem.granular import forces, theory
+    from frictionfem.granular.impact import model as impact
     g = impact.Grains(radius=3e-3, mass=1.48e-4, inertia="sphere")
     law = forces.linear_from_restitution(0.87, 1e-5, g.m_eff)          # k_n, γ_n from eqs. (3)-(4)
     r = impact.binary_impact(law, forces.coulomb_law(0.25), g, v=1.0, sin_gamma=0.5)

@@ -34,21 +34,9 @@ from .forces import (N_HISTORY, hertz_damped, kuwabara_kono, linear_spring_dashp
 __all__ = ["SCHEMES", "gear_coefficients", "binary_impact_kernel", "column_kernel", "REC_FIELDS"]
 
 
-def _drop_stale_cache() -> None:
-    """numba's ``cache=True`` keys a compiled function on its own source file only, but the kernels
-    here inline the laws of forces.py: a cached kernel older than forces.py is deleted before use."""
-    here = Path(__file__).resolve().parent
-    cache = here / "__pycache__"
-    try:
-        newest = max((here / "forces.py").stat().st_mtime, Path(__file__).stat().st_mtime)
-        for f in cache.glob("integrators.*.nb[ic]"):
-            if f.stat().st_mtime < newest:
-                f.unlink()
-    except OSError:          # no cache yet, or another process removed it first
-        pass
+from ..numba_cache import drop_stale_cache
 
-
-_drop_stale_cache()
+drop_stale_cache(__file__, str(Path(__file__).with_name("forces.py")))
 
 #: integration schemes, in the order of their integer codes
 SCHEMES = ("gear5", "verlet")

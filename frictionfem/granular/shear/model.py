@@ -38,25 +38,13 @@ from pathlib import Path
 import numpy as np
 from numba import njit
 
-from . import forces as _f
-from .forces import N_HISTORY, normal_force_kernel, tangential_force_kernel
+from .. import forces as _f
+from ..forces import N_HISTORY, normal_force_kernel, tangential_force_kernel
 
 
-def _drop_stale_cache() -> None:
-    """numba's ``cache=True`` keys a compiled function on its own source file only, but the kernels
-    here inline the laws of forces.py: a cached kernel older than forces.py is deleted before use
-    (the same guard as in :mod:`.integrators`, for this module's cache files)."""
-    here = Path(__file__).resolve().parent
-    try:
-        newest = max((here / "forces.py").stat().st_mtime, Path(__file__).stat().st_mtime)
-        for f in (here / "__pycache__").glob("shear.*.nb[ic]"):
-            if f.stat().st_mtime < newest:
-                f.unlink()
-    except OSError:
-        pass
+from ...numba_cache import drop_stale_cache
 
-
-_drop_stale_cache()
+drop_stale_cache(__file__, str(Path(__file__).parents[1] / "forces.py"))
 
 __all__ = ["NORMAL_LAWS", "TANGENTIAL_LAWS", "REC_FIELDS", "Laws", "Cell", "Simulation", "make_laws",
            "contact_time", "min_contact_time", "sample_diameters", "build_cell", "pack_cell", "benchmark",
@@ -507,7 +495,7 @@ def contact_time(laws: Laws, m_eff: float, r_eff: float = 0.25, v: float = 1.0) 
     """The time scale a step must resolve for a pair (m_eff, R_eff): the linear law's t_n (eq. 4, with the
     per-pair damping), the Hertz time eq. (7) at impact speed v for kuwabara_kono; and the Cundall–Strack
     tangential half-period of a disk contact if shorter (eq. 18 with mR²/I = 2)."""
-    from . import theory
+    from .. import theory
     if laws.normal_name == "linear":
         law = laws.normal_law_for_pair(m_eff, 2 * r_eff, 2 * r_eff)
         tc = theory.linear_contact_time(law.k, law.gamma, m_eff)

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import typer
 
-from ..cli_options import ForceOpt, OutOpt, QuietOpt, SetOpt, config_arg, load_or_exit, run_folder, run_or_exit
+from ...cli_options import ForceOpt, OutOpt, QuietOpt, SetOpt, config_arg, load_or_exit, run_folder, run_or_exit
 
 ImpactConfigArg = config_arg("models/cellulose_acetate.toml")
 
@@ -29,7 +29,7 @@ def _kw(cfg) -> dict:
 
 def normal_theory(normal, m_eff: float, v: np.ndarray) -> dict:
     """Closed-form e_n(v) and t_n(v) where the paper (or its consistency) gives them; NaN elsewhere."""
-    from . import theory as th
+    from .. import theory as th
     e = np.full(v.size, np.nan)
     t = np.full(v.size, np.nan)
     if normal.name == "linear" and not normal.no_attraction:
@@ -47,12 +47,12 @@ def normal_theory(normal, m_eff: float, v: np.ndarray) -> dict:
 def compute(cfg) -> dict:
     """Both sweeps of a validated config: {"normal": {...}, "oblique": {...}, "timing": {...}}."""
     from .config import grains_from_config, laws_from_config
-    from .impact import normal_sweep, oblique_sweep
+    from .model import normal_sweep, oblique_sweep
     normal, tangential = laws_from_config(cfg)
     g = grains_from_config(cfg)
     im = cfg.impact
     v = np.geomspace(im.v_min, im.v_max, im.n_v)
-    from .impact import binary_impact
+    from .model import binary_impact
     binary_impact(normal, tangential, g, im.v_rel, 0.5, **_kw(cfg))    # load the compiled kernel before timing
     t0 = time.perf_counter()
     ns = normal_sweep(normal, v, g, **_kw(cfg))
@@ -82,7 +82,7 @@ def coulomb_threshold_fit(psi_i, psi_f, min_psi_f: float = 0.05):
 
 
 def summarise(res: dict) -> dict:
-    from . import theory as th
+    from .. import theory as th
     normal, tangential = res["laws"]
     g = res["grains"]
     ns, ob = res["normal"], res["oblique"]
@@ -125,7 +125,7 @@ def summarise(res: dict) -> dict:
 
 
 def _save(fig, path):
-    from ..io.rundir import atomic_path
+    from ...io.rundir import atomic_path
     try:
         with atomic_path(path) as tmp:
             fig.savefig(tmp, format="png", dpi=150)
@@ -183,7 +183,7 @@ def _plots(res: dict, run_dir: Path, psi_max: float, v_rel: float) -> None:
 
 def run_impact(cfg, out: Path, force: bool = False) -> dict:
     """Run both sweeps of a validated config and write the run folder; returns the summary."""
-    from ..io import rundir
+    from ...io import rundir
     run_dir = rundir.prepare_run_dir(out, force=force)
     rundir.write_text_atomic(run_dir / "config.toml", cfg.to_toml())
     t0 = time.perf_counter()

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import typer
 
-from ..cli_options import ForceOpt, OutOpt, QuietOpt, SetOpt, config_arg, load_or_exit, run_folder, run_or_exit
+from ...cli_options import ForceOpt, OutOpt, QuietOpt, SetOpt, config_arg, load_or_exit, run_folder, run_or_exit
 
 ShearConfigArg = config_arg("models/granular_shear.toml")
 #: impact speed at which the Hertz contact time (eq. 7, t_c ∝ v^-1/5) sets the step of a Hertzian cell
@@ -31,7 +31,7 @@ HERTZ_V_REF = 0.1
 # ----------------------------------------------------------------------------- compute
 def cell_from_config(cfg):
     """The uncompacted cell of a validated configuration (deterministic for grains.seed)."""
-    from . import shear as sh
+    from . import model as sh
     g, c, p = cfg.grains, cfg.cell, cfg.plate
     rng = np.random.default_rng(g.seed)
     d = sh.sample_diameters(g.n, g.distribution, g.d_min, g.d_max, g.d, g.exponent, rng)
@@ -48,8 +48,8 @@ def simulate(cfg, progress: bool = False, desc: str = "shear") -> dict:
     Returns {"pack": record, "shear": record (time from the start of shear), "dt", "steps", "wall_s",
     "particle_steps_per_s", "n_rebuilds", "cell"}.
     """
-    from . import shear as sh
-    from .shear_config import laws_from_config
+    from . import model as sh
+    from .config import laws_from_config
     cell = cell_from_config(cfg)
     laws = laws_from_config(cfg)
     r = cfg.run
@@ -95,7 +95,7 @@ def analyse(rec: dict, cfg, plate_mass: float) -> dict:
     × δ/k for ΔX, or the KS choice); ``fits`` is the configured one.  A fit that is not possible (too few
     events) has beta None and a reason.
     """
-    from . import events as E
+    from .. import events as E
     sel = rec["t"] >= cfg.run.t_transient
     t, F, X = rec["t"][sel], rec["F_spring"][sel], rec["X"][sel]
     W = cfg.plate.W
@@ -168,7 +168,7 @@ def _fig(h=4.5, w=6.5, rows=1):
 
 
 def save_fig(fig, path) -> None:
-    from ..io.rundir import atomic_path
+    from ...io.rundir import atomic_path
     try:
         with atomic_path(path) as tmp:
             fig.savefig(tmp, format="png", dpi=130)
@@ -249,7 +249,7 @@ def _plots(cfg, res, an, run_dir: Path) -> None:
 
 # ----------------------------------------------------------------------------- run folder
 def write_tables(run_dir: Path, rec: dict | None, an: dict) -> None:
-    from ..io import rundir
+    from ...io import rundir
     if rec is not None:
         rundir.write_csv_atomic(run_dir / "series.csv", rec)
     ev = an["events"]
@@ -268,7 +268,7 @@ def write_tables(run_dir: Path, rec: dict | None, an: dict) -> None:
 
 def run_shear(cfg, out: Path, force: bool = False, quiet: bool = False) -> dict:
     """Simulate and analyse a validated config and write the run folder; returns the summary."""
-    from ..io import rundir
+    from ...io import rundir
     run_dir = rundir.prepare_run_dir(out, force=force)
     rundir.write_text_atomic(run_dir / "config.toml", cfg.to_toml())
     res = simulate(cfg, progress=not quiet)
@@ -296,7 +296,7 @@ def shear_command(
     quiet: QuietOpt = False,
 ):
     """Sheared 2D granular layer: stick-slip of a spring-driven plate, slip events, P(S) and beta'."""
-    from .shear_config import load_config
+    from .config import load_config
 
     cfg = load_or_exit(load_config, config, set_)
     s = run_or_exit(run_shear, cfg, Path(run_folder(cfg, config, out)), force=force, quiet=quiet)

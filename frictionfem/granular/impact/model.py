@@ -20,9 +20,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import theory
-from .forces import NormalLaw, TangentialLaw, moment_of_inertia, no_friction, reduced_mass
-from .integrators import REC_FIELDS, SCHEMES, binary_impact_kernel, column_kernel, gear_coefficients
+from .. import theory
+from ..forces import NormalLaw, TangentialLaw, moment_of_inertia, no_friction, reduced_mass
+from ..integrators import REC_FIELDS, SCHEMES, binary_impact_kernel, column_kernel, gear_coefficients
 
 __all__ = ["Grains", "ImpactResult", "binary_impact", "contact_time_estimate", "normal_sweep", "oblique_sweep",
            "column_restitution", "braking_efficiency", "MIN_STEPS_PER_CONTACT"]

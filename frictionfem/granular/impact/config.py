@@ -20,10 +20,10 @@ from __future__ import annotations
 
 import math
 
-from .. import schema as _schema
-from ..config import ConfigError
-from ..schema import B, F, I, Key, S, SchemaConfig, check_sections  # noqa: F401
-from . import forces as _f
+from ... import schema as _schema
+from ...config import ConfigError
+from ...schema import B, F, I, Key, S, SchemaConfig, check_sections  # noqa: F401
+from .. import forces as _f
 
 __all__ = ["ConfigError", "ImpactConfig", "SCHEMA", "validate", "load_config", "describe", "laws_from_config",
            "grains_from_config"]
@@ -112,7 +112,7 @@ def _linear_stiffness(nrm: dict, m_eff: float):
 
 
 def grains_from_config(cfg):
-    from .impact import Grains
+    from .model import Grains
     g = cfg.grains
     return Grains(g.radius, g.mass, g.inertia)
 
@@ -190,7 +190,7 @@ def validate(raw: dict) -> ImpactConfig:
         problems += p2
         dt = out["integration"]["dt"]
         if not problems and dt is not None:
-            from .impact import Grains, contact_time_estimate
+            from .model import Grains, contact_time_estimate
             g = Grains(out["grains"]["radius"], out["grains"]["mass"], out["grains"]["inertia"])
             tn = min(contact_time_estimate(normal, g.m_eff, im["v_max"]),
                      contact_time_estimate(normal, g.m_eff, im["v_rel"]))

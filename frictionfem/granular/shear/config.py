@@ -21,10 +21,10 @@ talk's values onto them).
 
 from __future__ import annotations
 
-from .. import schema as _schema
-from ..config import ConfigError
-from ..schema import B, F, I, Key, S, SchemaConfig, check_sections  # noqa: F401
-from . import shear as _sh
+from ... import schema as _schema
+from ...config import ConfigError
+from ...schema import B, F, I, Key, S, SchemaConfig, check_sections  # noqa: F401
+from . import model as _sh
 
 __all__ = ["ConfigError", "ShearConfig", "SCHEMA", "validate", "load_config", "apply_overrides", "describe",
            "laws_from_config"]

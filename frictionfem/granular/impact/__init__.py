@@ -1,0 +1,1 @@
+"""Binary impacts of two grains (Schäfer, Dippel & Wolf 1996): config, model, run, cli."""

@@ -1,0 +1,1 @@
+"""The sheared 2D granular layer (DEM stick-slip): config, model, run, cli."""
