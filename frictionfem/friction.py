@@ -1,109 +1,217 @@
-"""Local friction laws: μ(|v|) and the node-wise stick/slip update.
+"""Local friction laws μ(|v|), their registry, and the node-wise stick/slip update: the one home
+of every law.
 
-Every function here is pure and vectorised over nodes; nothing knows about meshes or time
-stepping, so the 2D block, the 1D sheet and later models share one implementation.
+Each law is written once, as a compiled (numba) function ``law(w, mu_S, mu_K, v_c) -> (μ, dμ/dw)``
+of the slip speed ``w = |v| >= 0``, and entered once in :data:`REGISTRY`.  The compiled
+integrators (the block's implicit base solve and explicit kernel, the 1D sheet) take the law
+function itself as an argument (numba compiles one specialisation per law), so a new law needs
+no edit anywhere else: write the function, add a :class:`Law` entry, and the config schemas, the
+key docs and every integrator accept it.
 
 Conventions
 -----------
 ``v`` is the slip velocity of a node (signed), ``N >= 0`` its normal force (or pressure),
 ``f`` the friction force *on the body* (opposes the slip).  A node sticks while
-``|f| <= mu_S * N``; it slips with ``f = -mu(|v|) * N * sign(v)``.
+``|f| <= mu_S * N``; it slips with ``f = -mu(|v|) * N * sign(v)``.  Every law has μ(0) = μ_S
+(the static threshold) and μ(w) -> μ_K as w grows.  A law function gives the *slipping*
+value, the limit w -> 0⁺ at w = 0: μ_S for the smooth and linear laws, μ_K for the jump.  The
+static threshold is μ_S for every law, applied by the stick tests.
 
-Laws (``law`` names accepted by :func:`mu`)
--------------------------------------------
+Laws (the names of :data:`LAWS`)
+--------------------------------
 ``"hyperbolic"`` (default)
     μ(v) = μ_K + (μ_S − μ_K) / (1 + |v|/v_c)
 ``"exponential"``
     μ(v) = μ_K + (μ_S − μ_K) · exp(−|v|/v_c)
 ``"amontons"``
     the plain Amontons jump: μ_S for the static threshold, μ_K for any |v| > 0.
-
-All three have μ(0⁺) = μ_S except the jump, whose kinetic value is reached at once.
+``"linear"``
+    linear weakening: μ falls linearly from μ_S at v = 0 to μ_K at |v| = v_c, then stays at μ_K.
 """
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
+from typing import Callable
+
 import numpy as np
+from numba import njit
 
-LAWS = ("hyperbolic", "exponential", "amontons")
+#: Newton tolerance (relative to w + v_c) and iteration cap of the generic slip-speed update
+NEWTON_TOL = 1e-14
+NEWTON_MAX_ITER = 60
 
 
-def _check_law(law: str) -> None:
-    if law not in LAWS:
-        raise ValueError(f"friction.law must be one of {LAWS}, got {law!r}")
+# ----------------------------------------------------------------------------- the laws
+@njit(cache=True)
+def hyperbolic(w, mu_S, mu_K, v_c):
+    """μ = μ_K + (μ_S − μ_K)/(1 + w/v_c) and its derivative in w."""
+    q = 1.0 + w / v_c
+    return mu_K + (mu_S - mu_K) / q, -(mu_S - mu_K) / v_c / (q * q)
+
+
+@njit(cache=True)
+def exponential(w, mu_S, mu_K, v_c):
+    """μ = μ_K + (μ_S − μ_K) exp(−w/v_c) and its derivative in w."""
+    e = math.exp(-w / v_c)
+    return mu_K + (mu_S - mu_K) * e, -(mu_S - mu_K) / v_c * e
+
+
+@njit(cache=True)
+def amontons(w, mu_S, mu_K, v_c):
+    """The jump: μ_K at any slip speed (the limit w -> 0⁺ included; the threshold μ_S is the stick
+    test's); derivative 0."""
+    return mu_K, 0.0
+
+
+@njit(cache=True)
+def linear(w, mu_S, mu_K, v_c):
+    """μ falls linearly from μ_S at w = 0 to μ_K at w = v_c, then stays at μ_K."""
+    if w < v_c:
+        return mu_S - (mu_S - mu_K) * (w / v_c), -(mu_S - mu_K) / v_c
+    return mu_K, 0.0
+
+
+# ----------------------------------------------------------------------------- slip-speed update
+@njit(cache=True)
+def newton_slip_speed(law, a, c, N, mu_S, mu_K, v_c):
+    """Slip speed ``w > 0`` of a slipping node: the root of ``w = a − c μ(w) N`` by Newton from
+    ``w = a − c μ_K N`` (``a`` = |frictionless trial speed|, ``c`` = compliance).  The root is
+    unique while ``c N |μ'| < 1``, true for the small steps where the update is used."""
+    w = max(a - c * mu_K * N, 0.0)
+    for _ in range(NEWTON_MAX_ITER):
+        m, dm = law(w, mu_S, mu_K, v_c)
+        g = w - a + c * N * m
+        dg = 1.0 + c * N * dm
+        if dg < 1e-300:
+            dg = 1e-300
+        step = g / dg
+        w = max(w - step, 0.0)
+        if abs(step) <= NEWTON_TOL * (w + v_c):
+            break
+    return w
+
+
+@njit(cache=True)
+def hyperbolic_slip_speed(law, a, c, N, mu_S, mu_K, v_c):
+    """Closed form of the update for the hyperbolic law: ``w (1 + w/v_c) = …`` is a quadratic,
+    ``w²/v_c + w (1 − b/v_c) − (b − c N (μ_S − μ_K)) = 0`` with ``b = a − c N μ_K``."""
+    b = a - c * N * mu_K
+    B = 1.0 - b / v_c
+    Cc = -(b - c * N * (mu_S - mu_K))
+    disc = max(B * B - 4.0 * Cc / v_c, 0.0)
+    return max((-B + math.sqrt(disc)) * v_c / 2.0, 0.0)
+
+
+@njit(cache=True)
+def amontons_slip_speed(law, a, c, N, mu_S, mu_K, v_c):
+    """Closed form of the update for the jump: ``w = a − c μ_K N``."""
+    return max(a - c * mu_K * N, 0.0)
+
+
+@njit(cache=True)
+def node_slip_speed(law, solve, a, c, N, mu_S, mu_K, v_c):
+    """|v| after the step of one node with frictionless trial speed ``a >= 0`` and compliance
+    ``c > 0`` (``v = a + c f``): 0 where it sticks (``a <= c μ_S N``), else ``solve(law, …)``
+    (the law's :attr:`Law.slip_speed`).  This is the whole stick/slip update of a lumped-mass
+    explicit step (``c = Δt/m``) and the first guess of the implicit ones."""
+    if a <= c * mu_S * N:
+        return 0.0
+    return solve(law, a, c, N, mu_S, mu_K, v_c)
+
+
+# ----------------------------------------------------------------------------- the registry
+@dataclass(frozen=True)
+class Law:
+    """One registered friction law.
+
+    ``fn``: the compiled ``fn(w, mu_S, mu_K, v_c) -> (μ, dμ/dw)``; ``doc``: one line for the key
+    docs; ``slip_speed``: the compiled slip-branch update ``(law, a, c, N, mu_S, mu_K, v_c) -> w``
+    (the generic Newton unless the law has a closed form)."""
+
+    fn: Callable
+    doc: str
+    slip_speed: Callable = newton_slip_speed
+
+
+#: every law by name, the default first
+REGISTRY: dict[str, Law] = {
+    "hyperbolic": Law(hyperbolic, "mu_K + (mu_S - mu_K)/(1 + |v|/v_c)", hyperbolic_slip_speed),
+    "exponential": Law(exponential, "mu_K + (mu_S - mu_K) exp(-|v|/v_c)"),
+    "amontons": Law(amontons, "mu_S to stay stuck, mu_K at any slip speed", amontons_slip_speed),
+    "linear": Law(linear, "mu_S - (mu_S - mu_K)|v|/v_c up to |v| = v_c, mu_K beyond"),
+}
+#: the law names a config accepts (``friction.law``)
+LAWS = tuple(REGISTRY)
+
+
+def get_law(name: str) -> Law:
+    """The registered law ``name``; a clear error naming the choices otherwise."""
+    try:
+        return REGISTRY[name]
+    except KeyError:
+        raise ValueError(f"friction.law must be one of {LAWS}, got {name!r}") from None
+
+
+def laws_doc() -> str:
+    """``name: formula`` of every law, for the key docs."""
+    return "; ".join(f"'{k}': {v.doc}" for k, v in REGISTRY.items())
+
+
+# ----------------------------------------------------------------------------- numpy front ends
+@njit(cache=True)
+def _eval(law, s, mu_S, mu_K, v_c, which):
+    out = np.empty(s.size)
+    for i in range(s.size):
+        m, dm = law(s[i], mu_S, mu_K, v_c)
+        out[i] = m if which == 0 else dm
+    return out
+
+
+@njit(cache=True)
+def _slip_many(law, solve, a, c, N, mu_S, mu_K, v_c):
+    out = np.empty(a.size)
+    for i in range(a.size):
+        out[i] = node_slip_speed(law, solve, a[i], c[i], N[i], mu_S, mu_K, v_c)
+    return out
+
+
+def _apply(speed, law: str, mu_S, mu_K, v_c, which):
+    fn = get_law(law).fn
+    s = np.abs(np.asarray(speed, dtype=float))
+    return _eval(fn, s.ravel(), float(mu_S), float(mu_K), float(v_c), which).reshape(s.shape)[()]
 
 
 def mu(speed, law: str, mu_S: float, mu_K: float, v_c: float):
-    """Friction coefficient at slip speed ``|v|`` (array or scalar, |v| > 0 means slipping).
-
-    For ``"amontons"`` the value at exactly zero speed is μ_S (the static threshold)
-    and μ_K for any positive speed.
-    """
-    _check_law(law)
-    s = np.abs(np.asarray(speed, dtype=float))
-    d = mu_S - mu_K
-    if law == "hyperbolic":
-        return mu_K + d / (1.0 + s / v_c)
-    if law == "exponential":
-        return mu_K + d * np.exp(-s / v_c)
-    return np.where(s > 0.0, mu_K, mu_S)
+    """Friction coefficient of a node slipping at speed ``|v|`` (array or scalar; at 0 the limit
+    from above: μ_S for the smooth and linear laws, μ_K for the jump)."""
+    return _apply(speed, law, mu_S, mu_K, v_c, 0)
 
 
 def dmu(speed, law: str, mu_S: float, mu_K: float, v_c: float):
     """Derivative dμ/d|v| (≤ 0: velocity weakening)."""
-    _check_law(law)
-    s = np.abs(np.asarray(speed, dtype=float))
-    d = mu_S - mu_K
-    if law == "hyperbolic":
-        return -d / v_c / (1.0 + s / v_c) ** 2
-    if law == "exponential":
-        return -d / v_c * np.exp(-s / v_c)
-    return np.zeros_like(s)
+    return _apply(speed, law, mu_S, mu_K, v_c, 1)
 
 
 def weakening_rate(law: str, mu_S: float, mu_K: float, v_c: float) -> float:
     """|dμ/dv| at v → 0⁺, the strongest weakening a slow slip feels ((μ_S−μ_K)/v_c for
-    the smooth laws, 0 for the jump)."""
+    the smooth and linear laws, 0 for the jump)."""
     return float(-dmu(0.0, law, mu_S, mu_K, v_c))
 
 
-def local_slip_speed(a, c, N, law: str, mu_S: float, mu_K: float, v_c: float,
-                     tol: float = 1e-14, max_iter: int = 60):
+def local_slip_speed(a, c, N, law: str, mu_S: float, mu_K: float, v_c: float):
     """Solve the scalar slip equation of one node, vectorised over nodes.
 
     A node whose velocity without friction would be ``a`` and whose velocity responds to
     its friction force with compliance ``c > 0`` (``v = a + c f``) slips, if it slips,
     with speed ``w = |v| > 0`` solving ``w = |a| − c μ(w) N``.  Returns ``w`` (0 where the
-    node sticks, i.e. where ``|a| <= c μ_S N``).
-
-    This is the whole stick/slip update for a lumped-mass explicit step (``c = Δt/m``)
-    and the diagonal of the implicit one.  For the hyperbolic law the equation is a
-    quadratic and solved in closed form; otherwise Newton from ``w = |a| − c μ_K N``
-    (the root is unique while ``c N |μ'| < 1``, true for the small steps where it is used).
+    node sticks, i.e. where ``|a| <= c μ_S N``): :func:`node_slip_speed` per node.
     """
+    entry = get_law(law)
     a = np.abs(np.asarray(a, dtype=float))
     c = np.broadcast_to(np.asarray(c, dtype=float), a.shape)
     N = np.broadcast_to(np.asarray(N, dtype=float), a.shape)
-    stick = a <= c * mu_S * N
-    w = np.zeros_like(a)
-    if law == "amontons":
-        w = np.maximum(a - c * mu_K * N, 0.0)
-    elif law == "hyperbolic":
-        # w (1 + w/v_c) = (a - c N mu_K)(1 + w/v_c) - c N (mu_S - mu_K)
-        # => w^2/v_c + w (1 - b/v_c) - (b - c N dmu) = 0 with b = a - c N mu_K
-        b = a - c * N * mu_K
-        dm = mu_S - mu_K
-        B = 1.0 - b / v_c
-        Cc = -(b - c * N * dm)
-        disc = np.maximum(B * B - 4.0 * Cc / v_c, 0.0)
-        w = (-B + np.sqrt(disc)) * v_c / 2.0
-    else:
-        w = np.maximum(a - c * mu_K * N, 0.0)
-        for _ in range(max_iter):
-            g = w - a + c * N * mu(w, law, mu_S, mu_K, v_c)
-            dg = 1.0 + c * N * dmu(w, law, mu_S, mu_K, v_c)
-            step = g / np.where(dg > 1e-300, dg, 1e-300)
-            w = np.maximum(w - step, 0.0)
-            if np.all(np.abs(step) <= tol * (np.abs(w) + v_c)):
-                break
-    return np.where(stick, 0.0, np.maximum(w, 0.0))
+    w = _slip_many(entry.fn, entry.slip_speed, np.ascontiguousarray(a.ravel()), np.ascontiguousarray(c.ravel()),
+                   np.ascontiguousarray(N.ravel()), float(mu_S), float(mu_K), float(v_c))
+    return w.reshape(a.shape)[()]

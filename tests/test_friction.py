@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from frictionfem.block.interface import LOCKED_TWO_CYCLE, InterfaceNotConverged, solve_contact_interface
-from frictionfem.friction import dmu, local_slip_speed, mu
+from frictionfem.friction import LAWS, dmu, local_slip_speed, mu
 
 P = dict(mu_S=0.38, mu_K=0.1, v_c=4.8e-4)
 
@@ -24,11 +24,28 @@ def test_law_limits_and_derivative(law):
 
 
 def test_amontons_jump():
-    assert mu(0.0, "amontons", **P) == 0.38
-    assert np.all(mu([1e-12, 1.0], "amontons", **P) == 0.1)
+    """The jump: the kinetic value at any slip speed (the slipping branch, w -> 0⁺ included),
+    while the static threshold μ_S decides stick: a node driven just below c μ_S N sticks, just
+    above it slips at once with the kinetic friction, w = a − c μ_K N."""
+    assert np.all(mu([0.0, 1e-12, 1.0], "amontons", **P) == 0.1)
+    c, N = 1.0, 1e-2
+    a_th = c * P["mu_S"] * N
+    w = local_slip_speed(np.array([0.999 * a_th, 1.001 * a_th]), c, N, "amontons", **P)
+    assert w[0] == 0.0 and w[1] == pytest.approx(1.001 * a_th - c * P["mu_K"] * N, rel=1e-14)
 
 
-@pytest.mark.parametrize("law", ["hyperbolic", "exponential", "amontons"])
+def test_linear_weakening_law():
+    """μ falls linearly from μ_S to μ_K at |v| = v_c, then stays at μ_K; dμ/dv = −(μ_S − μ_K)/v_c
+    below v_c and 0 beyond."""
+    vc = P["v_c"]
+    v = np.array([0.0, 0.25 * vc, 0.5 * vc, 0.999 * vc, vc, 2 * vc, 1.0])
+    expect = np.where(v < vc, 0.38 - 0.28 * v / vc, 0.1)
+    assert np.allclose(mu(v, "linear", **P), expect, rtol=0, atol=1e-15)
+    assert np.allclose(mu(-v, "linear", **P), expect, rtol=0, atol=1e-15)     # even in v
+    assert np.allclose(dmu(v, "linear", **P), np.where(v < vc, -0.28 / vc, 0.0), rtol=1e-15)
+
+
+@pytest.mark.parametrize("law", LAWS)
 def test_local_slip_speed_solves_the_node_equation(law):
     rng = np.random.default_rng(0)
     a = rng.uniform(-1e-2, 1e-2, 200)

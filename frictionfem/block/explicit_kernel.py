@@ -5,7 +5,8 @@ reports one :class:`StepState` per call, together with what happened inside the 
 the observables must not miss (the largest rod force, which nodes slipped at all, whether
 the whole base slipped at some step).  The physics is that of the module docstring of
 :mod:`frictionfem.block.steppers`; the friction update is
-:func:`frictionfem.friction.local_slip_speed` written out per node.
+:func:`frictionfem.friction.node_slip_speed` per node, with the law passed in as its compiled
+function and slip-speed update (:class:`frictionfem.friction.Law`).
 """
 
 from __future__ import annotations
@@ -15,9 +16,12 @@ import math
 import numpy as np
 from numba import njit
 
+from .. import friction
+from ..friction import node_slip_speed
 from ..loading import ramp_displacement
+from ..numba_cache import drop_stale_cache
 
-LAW_IDS = {"hyperbolic": 0, "exponential": 1, "amontons": 2}
+drop_stale_cache(__file__, friction.__file__)
 
 
 @njit(cache=True)
@@ -30,35 +34,8 @@ def _smooth(s):
 
 
 @njit(cache=True)
-def _slip_speed(a, c, N, law, mu_S, mu_K, v_c):
-    """|v| after the step of a node with frictionless trial speed |a| and compliance c."""
-    if a <= c * mu_S * N:
-        return 0.0
-    if law == 2:
-        return max(a - c * mu_K * N, 0.0)
-    if law == 0:
-        b = a - c * N * mu_K
-        B = 1.0 - b / v_c
-        Cc = -(b - c * N * (mu_S - mu_K))
-        disc = max(B * B - 4.0 * Cc / v_c, 0.0)
-        return max((-B + math.sqrt(disc)) * v_c / 2.0, 0.0)
-    w = max(a - c * mu_K * N, 0.0)
-    for _ in range(60):
-        e = math.exp(-w / v_c)
-        g = w - a + c * N * (mu_K + (mu_S - mu_K) * e)
-        dg = 1.0 - c * N * (mu_S - mu_K) / v_c * e
-        if dg < 1e-300:
-            dg = 1e-300
-        step = g / dg
-        w = max(w - step, 0.0)
-        if abs(step) <= 1e-14 * (w + v_c):
-            break
-    return w
-
-
-@njit(cache=True)
 def explicit_chunk(nsteps, t, dt, u, vh, m, Kp, Ki, Kx, Cp, Ci, Cx, f_top, P_ext, t_pre, V, t_push, ramp,
-                   bx, bz, rx, zextra, law, mu_S, mu_K, v_c, unilateral, fb, N, state, slipped_any, acc):
+                   bx, bz, rx, zextra, law, slip, mu_S, mu_K, v_c, unilateral, fb, N, state, slipped_any, acc):
     """Advance ``nsteps`` steps in place.  ``acc`` (float64[9]) accumulates
     [W_rod, W_top, D_visc, D_fric, F_T_last, F_T_max, U_at_max, t_at_max, x-impulse of rod and friction];
     returns (t, all_slipped_once, max slip rate, tensile node index or −1)."""
@@ -118,7 +95,7 @@ def explicit_chunk(nsteps, t, dt, u, vh, m, Kp, Ki, Kx, Cp, Ci, Cx, f_top, P_ext
             a = vn[ix]
             c = dt / m[ix]
             Nk = N[k] if N[k] > 0.0 else 0.0
-            w = _slip_speed(abs(a), c, Nk, law, mu_S, mu_K, v_c)
+            w = node_slip_speed(law, slip, abs(a), c, Nk, mu_S, mu_K, v_c)
             vb = math.copysign(w, a) if w > 0.0 else 0.0
             fb[k] = (vb - a) / c
             vn[ix] = vb

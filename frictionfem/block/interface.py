@@ -27,7 +27,10 @@ import numpy as np
 
 from numba import njit
 
-from .explicit_kernel import LAW_IDS
+from .. import friction
+from ..numba_cache import drop_stale_cache
+
+drop_stale_cache(__file__, friction.__file__)
 
 
 class InterfaceNotConverged(RuntimeError):
@@ -82,11 +85,11 @@ def solve_contact_interface(V_tr, vz_target, S, v0, state0, law, mu_S, mu_K, v_c
     (unilateral), lifted nodes whose gap would close land (sliding the way they move).  ``v0`` is the warm start
     (previous slip velocities), ``state0`` the previous states (2 = lifted).
     """
-    law_id = LAW_IDS[law]
+    law_fn = friction.get_law(law).fn
     st = np.asarray(state0, dtype=np.int8)
     out = _solve(np.ascontiguousarray(V_tr, dtype=np.float64), np.ascontiguousarray(vz_target, dtype=np.float64),
                  np.ascontiguousarray(S, dtype=np.float64), np.ascontiguousarray(v0, dtype=np.float64), st,
-                 law_id, float(mu_S), float(mu_K), float(v_c), bool(unilateral), float(tol), int(max_iter))
+                 law_fn, float(mu_S), float(mu_K), float(v_c), bool(unilateral), float(tol), int(max_iter))
     code, V, F, state, it = out
     if code == 1:
         raise InterfaceNotConverged("Newton did not converge for a fixed contact/stick/slip set", it)
@@ -98,25 +101,6 @@ def solve_contact_interface(V_tr, vz_target, S, v0, state0, law, mu_S, mu_K, v_c
     n = vz_target.size
     return ContactSolution(f=F[:n].copy(), N=F[n:].copy(), v=V[:n].copy(), vz=V[n:].copy(), state=state,
                            contact=state != 2, iterations=int(it))
-
-
-@njit(cache=True)
-def _mu(w, law, mu_S, mu_K, v_c):
-    if law == 0:
-        return mu_K + (mu_S - mu_K) / (1.0 + w / v_c)
-    if law == 1:
-        return mu_K + (mu_S - mu_K) * np.exp(-w / v_c)
-    return mu_K
-
-
-@njit(cache=True)
-def _dmu(w, law, mu_S, mu_K, v_c):
-    if law == 0:
-        q = 1.0 + w / v_c
-        return -(mu_S - mu_K) / v_c / (q * q)
-    if law == 1:
-        return -(mu_S - mu_K) / v_c * np.exp(-w / v_c)
-    return 0.0
 
 
 @njit(cache=True)
@@ -209,8 +193,7 @@ def _solve(V_tr, vz_target, S, v0, state0, law, mu_S, mu_K, v_c, unilateral, tol
                     if isslip[a]:
                         si = float(s[i])
                         w = max(si * V[i], 0.0)
-                        m = _mu(w, law, mu_S, mu_K, v_c)
-                        dm = _dmu(w, law, mu_S, mu_K, v_c)
+                        m, dm = law(w, mu_S, mu_K, v_c)
                         Fz = F[n + i]
                         r[a] = F[i] + si * m * Fz
                         for b in range(nu):

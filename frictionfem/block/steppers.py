@@ -42,7 +42,7 @@ Explicit central difference (``solver.integrator = "explicit"``)
 -----------------------------------------------------------------
 Lumped mass, velocities at half steps, the viscous force from the previous half-step
 velocity; Δt = cfl × the stable step of the damped system.  The friction of each base node
-is a local scalar problem (:func:`frictionfem.friction.local_slip_speed`, written out in
+is a local scalar problem (:func:`frictionfem.friction.node_slip_speed`, called in
 :mod:`.explicit_kernel`), again with exact stick; contact is node-wise too.
 """
 
@@ -488,9 +488,11 @@ class ExplicitStepper:
         self.n_substeps = 0
 
     def run(self, t_end=math.inf):
-        from .explicit_kernel import LAW_IDS, explicit_chunk
+        from ..friction import get_law
+        from .explicit_kernel import explicit_chunk
         ops, cfg, L = self.ops, self.cfg, self.loading
         fr = cfg.friction
+        law = get_law(fr.law)
         n = ops.ndof
         dt = self.dt
         K, C = ops.K.tocsr(), ops.C.tocsr()
@@ -515,7 +517,7 @@ class ExplicitStepper:
             t, all_once, vmax, tensile = explicit_chunk(
                 self.chunk, t, dt, u, vh, ops.m, K.indptr, K.indices, K.data, C.indptr, C.indices, C.data,
                 ops.f_top, L.P_ext, L.preload_time, L.V, L.t_push, L.ramp_time,
-                ops.base_x, ops.base_z, ops.rod_x, ops.fixed_z_extra, LAW_IDS[fr.law], fr.mu_S, fr.mu_K, fr.v_c,
+                ops.base_x, ops.base_z, ops.rod_x, ops.fixed_z_extra, law.fn, law.slip_speed, fr.mu_S, fr.mu_K, fr.v_c,
                 fr.contact == "unilateral", fb, N, state, slipped, acc)
             self.timing["step"] += time.perf_counter() - t0
             self.n_substeps += self.chunk
