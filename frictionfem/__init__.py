@@ -14,8 +14,8 @@ __version__ = "0.1.0"
 
 
 def simulate(config, out=None, force=False, progress=False):
-    """Run the 2D block model; see :func:`frictionfem.block.simulate.simulate`."""
-    from .block.simulate import simulate as _simulate
+    """Run the 2D block model; see :func:`frictionfem.block.run.simulate`."""
+    from .block.run import simulate as _simulate
     return _simulate(config, out=out, force=force, progress=progress)
 
 

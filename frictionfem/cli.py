@@ -30,7 +30,7 @@ from typing import List, Optional
 
 import typer
 
-from .cli_options import ForceOpt, OutOpt, QuietOpt, SetOpt, config_arg, fail, load_or_exit, run_folder, run_or_exit
+from .cli_options import SetOpt, config_arg, fail, load_or_exit
 
 from .config import load_config
 
@@ -59,41 +59,15 @@ def _load(config: Path, sets: Optional[List[str]]):
     return load_or_exit(load_config, config, sets)
 
 
-@app.command()
-def run(
-    config: BlockConfig,
-    set_: SetOpt = None,
-    out: OutOpt = None,
-    force: ForceOpt = False,
-    quiet: QuietOpt = False,
-):
-    """Run the 2D viscoelastic block with local Amontons friction and write a run folder."""
-    from .block.interface import InterfaceNotConverged, TensileContact
-    from .block.simulate import simulate
-
-    cfg = _load(config, set_)
-    out = run_folder(cfg, config, out)
-    try:
-        res = run_or_exit(simulate, cfg, out=out, force=force, progress=not quiet, stops=(TensileContact,))
-    except InterfaceNotConverged as e:
-        fail(f"stopped: the base stick/slip solve did not converge even at solver.dt_min ({e}); "
-             "lower solver.dt_min or raise solver.max_iter", code=3)
-    s = res.summary
-    mu = ", ".join(f"{m:.4f}" for m in s["mu_M"])
-    typer.echo(f"run folder: {res.run_dir}")
-    typer.echo(f"F_N = {s['F_N']:.4g}; mu_M per cycle = [{mu}]; mu_M_first = {s['mu_M_first']:.4f}; "
-               f"mu_M_steady = {s['mu_M_steady']:.4f}")
-    typer.echo(f"bulk slips: {s['n_slip_events']} (stop: {s['stop_reason']}); precursors catalogued: "
-               f"{len(s['precursors'])}; steps: {s['n_steps']}; wall time: {s['wall_time_s']:.1f} s; "
-               f"energy residual: {s['energy'].get('residual_rel_physical', float('nan')):.2e}")
-
-
 from .asperity.cli import gw_command  # noqa: E402
+from .block.cli import block_command  # noqa: E402
 from .granular.impact.cli import impact_command  # noqa: E402
 from .granular.shear.cli import shear_command  # noqa: E402
 from .oned.cli import oned_command  # noqa: E402
 from .sweep_cli import fit_command, sweep_command  # noqa: E402
 
+app.command("run", help="Run the 2D viscoelastic block with local Amontons friction and write a run folder.")(
+    block_command)
 app.command("oned", help="Run the 1D effective sheet model (docs/oned.md) and write a run folder.")(oned_command)
 app.command("sweep", help="Run a load/size sweep (block or 1D) in parallel, resumable; writes results.csv.")(
     sweep_command)

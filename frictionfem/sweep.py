@@ -280,7 +280,7 @@ def load_sweep(path: str | Path) -> Sweep:
 # ---------------------------------------------------------------------------
 
 def _run_block(cfg, out: Path):
-    from .block.simulate import simulate
+    from .block.run import simulate
     return simulate(cfg, out=out, force=True, progress=False)
 
 
