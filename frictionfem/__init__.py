@@ -8,7 +8,8 @@ Python API of the block model::
     result.summary["mu_M_first"]
 """
 
-from .config import Config, ConfigError, load_config, validate
+from .block.config import Config, load_config, validate
+from .schema import ConfigError
 
 __version__ = "0.1.0"
 

@@ -29,7 +29,7 @@ def fail(message: str, code: int = 2):
 
 def load_or_exit(loader, config: Path, sets):
     """Load and validate a config with ``loader(path, sets)``; a refusal exits with code 2."""
-    from .config import ConfigError
+    from .schema import ConfigError
     try:
         return loader(Path(config), list(sets or []))
     except ConfigError as e:

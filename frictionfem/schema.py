@@ -18,7 +18,57 @@ from typing import Any, Callable
 
 import tomli_w
 
-from .config import ConfigError
+from collections.abc import Iterable
+
+
+class ConfigError(ValueError):
+    """A configuration was refused.
+
+    Parameters
+    ----------
+    message : str
+        Human-readable message.  It names the offending key as
+        ``section.key``, the allowed range or values and the offending value.
+    problems : sequence of str, optional
+        The individual problems when several were found at once; defaults to
+        ``(message,)``.
+
+    Attributes
+    ----------
+    problems : tuple of str
+        One entry per problem found.
+    """
+
+    def __init__(self, message: str, problems: Iterable[str] | None = None):
+        super().__init__(message)
+        self.problems: tuple[str, ...] = tuple(problems) if problems else (message,)
+
+    @classmethod
+    def from_problems(cls, problems: Iterable[str], context: str | None = None) -> ConfigError:
+        """Build one error from a list of problems.
+
+        Parameters
+        ----------
+        problems : iterable of str
+            Problem messages (at least one).
+        context : str, optional
+            Prefix such as the file name.
+
+        Returns
+        -------
+        ConfigError
+        """
+        problems = tuple(problems)
+        if len(problems) == 1:
+            message = problems[0]
+        else:
+            message = f"invalid configuration ({len(problems)} problems):\n" + "\n".join(
+                f"  - {p}" for p in problems
+            )
+        if context:
+            message = f"{context}: {message}"
+        return cls(message, problems)
+
 
 @dataclass(frozen=True)
 class Key:

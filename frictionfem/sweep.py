@@ -55,7 +55,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
-from .config import ConfigError
+from .schema import ConfigError
 from .io import rundir
 
 __all__ = ["Sweep", "Point", "SweepResult", "load_sweep", "sweep_from_dict", "run_sweep", "point_hash",
@@ -78,7 +78,7 @@ TEXT_COLUMNS = ("status", "error", "stop_reason", "hash", "run_dir")
 
 def _validate(kind: str, raw: dict):
     if kind == "block":
-        from .config import validate
+        from .block.config import validate
     else:
         from .oned.config import validate
     return validate(raw)
@@ -86,7 +86,7 @@ def _validate(kind: str, raw: dict):
 
 def _known_keys(kind: str) -> dict[str, tuple[str, ...]]:
     if kind == "block":
-        from .config import SECTIONS
+        from .block.config import SECTIONS
         from dataclasses import fields
         return {s: tuple(f.name for f in fields(c)) for s, c in SECTIONS.items()}
     from .oned.config import SCHEMA

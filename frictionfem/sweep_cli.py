@@ -18,7 +18,7 @@ from typing import Optional
 
 import typer
 
-from .config import ConfigError
+from .schema import ConfigError
 
 
 def _err(msg: str) -> typer.Exit:

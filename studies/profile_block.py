@@ -31,7 +31,7 @@ from pathlib import Path
 from bench_block import backsub_seconds  # studies/ is on sys.path when this script runs
 
 from frictionfem.block.run import simulate
-from frictionfem.config import load_config
+from frictionfem.block.config import load_config
 
 ROOT = Path(__file__).resolve().parents[1]
 

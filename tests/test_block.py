@@ -14,7 +14,7 @@ import scipy.sparse.linalg as spla
 
 from frictionfem import load_config, simulate
 from frictionfem.block.operators import build_operators, stresses
-from frictionfem.config import validate
+from frictionfem.block.config import validate
 
 MODEL = "models/otsuki2013_2d.toml"
 QUIET = ["output.vtk=false", "output.plots=false"]
@@ -208,7 +208,7 @@ def test_time_step_convergence(conv_runs, which):
 def test_startup_wave_refused_when_asked():
     """An abrupt start at low pressure sends a stress wave ρ c V comparable with μ_S P_ext:
     with loading.wave_check = "error" the run is refused before any compute."""
-    from frictionfem.config import ConfigError
+    from frictionfem.schema import ConfigError
     cfg = cfg_of("loading.ramp_time=0", "loading.P_ext=1e-4", "loading.V=1e-3", "loading.wave_check=error")
     with pytest.raises(ConfigError, match="loading.ramp_time"):
         simulate(cfg)

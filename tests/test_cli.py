@@ -90,7 +90,7 @@ def test_bad_override_refused_before_compute(tmp_path, bad, key):
 
 
 def test_keys_documents_every_key():
-    from frictionfem.config import schema
+    from frictionfem.block.config import schema
     res = runner.invoke(app, ["keys"])
     assert res.exit_code == 0
     for key in schema():

@@ -11,8 +11,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from frictionfem import config as C
-from frictionfem.config import (
+from frictionfem.friction import LAWS
+
+from frictionfem.block import config as C
+from frictionfem.block.config import (
     DEFAULTS,
     Config,
     ConfigError,
@@ -67,6 +69,7 @@ EXPECTED_DEFAULTS = {
     },
     "output": {"dir": "", "vtk": True, "vtk_interval": 10.0, "vtk_compression": "zlib", "plots": True,
                "history_every": 1, "xt_every": 1, "xt_max_mb": 256.0},
+    "fronts": {"threshold": 1e-6, "smoothing": 0.25},
 }
 
 
@@ -125,7 +128,7 @@ def test_defaults_and_schema_agree_with_validated_defaults():
             assert default == flat[key], key
         section, name = key.split(".")
         assert DEFAULTS[section][name] == default
-    assert sch["friction.law"].allowed.count('"') == 6  # three quoted choices
+    assert sch["friction.law"].allowed.count('"') == 2 * len(LAWS)  # every registered law, quoted
     assert "mu_S" in sch["friction.mu_K"].allowed
 
 
@@ -199,6 +202,10 @@ INVALID = [
     ("NaN", {"friction": {"v_c": math.nan}}, "friction.v_c", "v_c > 0", "nan"),
     ("inf", {"loading": {"U_max": math.inf}}, "loading.U_max", "U_max > 0", "inf"),
     ("huge int for float", {"solver": {"dt_max": 10**400}}, "solver.dt_max", "dt_max > 0", "000"),
+    ("threshold=0", {"fronts": {"threshold": 0.0}}, "fronts.threshold", "threshold > 0", "0.0"),
+    ("smoothing<element_size", {"fronts": {"smoothing": 0.01}}, "fronts.smoothing", "mesh.element_size", "0.01"),
+    ("smoothing<element_size via mesh", {"mesh": {"element_size": 0.25}, "fronts": {"smoothing": 0.2}},
+     "fronts.smoothing", "mesh.element_size = 0.25", "0.2"),
 ]
 
 
@@ -569,7 +576,7 @@ _PLAUSIBLE = {
         "plane": st.sampled_from(["strain", "stress"]),
     },
     "friction": {
-        "law": st.sampled_from(["hyperbolic", "exponential", "amontons"]),
+        "law": st.sampled_from(list(LAWS)),
         "mu_S": _fl(0.01, 10),
         "mu_K": _fl(0, 1),
         "v_c": _fl(1e-9, 1),
@@ -610,6 +617,7 @@ _PLAUSIBLE = {
         "xt_every": st.integers(1, 100),
         "xt_max_mb": _fl(1e-3, 1e4),
     },
+    "fronts": {"threshold": _fl(1e-12, 1), "smoothing": _fl(1e-3, 2)},
 }
 _plausible_sections = st.fixed_dictionaries(
     {},
@@ -658,3 +666,17 @@ def test_validate_returns_config_or_well_named_error(raw):
                 assert got == value and not isinstance(got, bool)
     assert validate(cfg.to_dict()) == cfg
     assert validate(tomllib.loads(cfg.to_toml())) == cfg
+
+
+def test_every_registered_law_is_a_friction_law_choice():
+    for law in LAWS:
+        assert validate({"friction": {"law": law}}).friction.law == law
+    assert all(f'"{law}"' in schema()["friction.law"].allowed for law in LAWS)
+
+
+def test_fronts_section():
+    cfg = validate({"fronts": {"threshold": 1e-5, "smoothing": 0.5}})
+    assert cfg.fronts.threshold == 1e-5 and cfg.fronts.smoothing == 0.5
+    assert cfg.get("fronts.smoothing") == 0.5
+    message = refused({"fronts": {"smoothing": 0.01}})
+    assert message.startswith("fronts.smoothing = 0.01 is out of range; allowed: smoothing >= mesh.element_size")

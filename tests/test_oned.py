@@ -12,7 +12,7 @@ import tomllib
 import numpy as np
 import pytest
 
-from frictionfem.config import ConfigError
+from frictionfem.schema import ConfigError
 from frictionfem.oned import theory as T
 from frictionfem.oned.config import load_config, validate
 from frictionfem.oned.model import ell_c_from_growth, fluctuation_growth, simulate

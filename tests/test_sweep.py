@@ -14,7 +14,7 @@ import pytest
 import typer
 
 from frictionfem import sweep as sweep_mod
-from frictionfem.config import ConfigError
+from frictionfem.schema import ConfigError
 from frictionfem.fit import fit_results, fit_rows, local_slopes, power_fit
 from frictionfem.sweep import expand_grid, load_sweep, point_hash, read_results, run_sweep, sweep_from_dict
 from frictionfem.sweep_cli import fit_command, sweep_command

@@ -17,7 +17,7 @@ Dimensionless units: lengths in the summit radius scale, stresses in E*.
 
 from __future__ import annotations
 
-from ..config import ConfigError
+from ..schema import ConfigError
 from .. import schema as _schema
 from ..schema import B as _B, F as _F, I as _I, Key, S as _S, SchemaConfig, check_sections  # noqa: F401
 

@@ -54,7 +54,7 @@ def check_wave(cfg) -> None:
                "frictional strength: the whole base may unstick at once. Raise loading.ramp_time "
                "or lower loading.V (loading.wave_check = 'off' silences this).")
         if mode == "error":
-            from ..config import ConfigError
+            from ..schema import ConfigError
             raise ConfigError("loading.ramp_time: " + msg)
         warnings.warn(msg, WaveWarning, stacklevel=3)
 

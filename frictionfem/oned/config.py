@@ -19,7 +19,7 @@ times in H*sqrt(rho/E), viscosities in H*sqrt(rho*E).
 
 from __future__ import annotations
 
-from ..config import ConfigError  # shared error type
+from ..schema import ConfigError  # shared error type
 from .. import schema as _schema
 from ..schema import B, F, I, Key, S, SchemaConfig, check_sections  # noqa: F401
 from ..friction import LAWS

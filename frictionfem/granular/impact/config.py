@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 
 from ... import schema as _schema
-from ...config import ConfigError
+from ...schema import ConfigError
 from ...schema import B, F, I, Key, S, SchemaConfig, check_sections  # noqa: F401
 from .. import forces as _f
 

@@ -22,7 +22,7 @@ talk's values onto them).
 from __future__ import annotations
 
 from ... import schema as _schema
-from ...config import ConfigError
+from ...schema import ConfigError
 from ...schema import B, F, I, Key, S, SchemaConfig, check_sections  # noqa: F401
 from . import model as _sh
 

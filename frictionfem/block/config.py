@@ -43,6 +43,9 @@ from typing import Any, ClassVar, NamedTuple
 
 import tomli_w
 
+from ..friction import LAWS
+from ..schema import ConfigError
+
 __all__ = [
     "ConfigError",
     "Meta",
@@ -53,6 +56,7 @@ __all__ = [
     "Mesh",
     "Solver",
     "Output",
+    "Fronts",
     "Config",
     "SECTIONS",
     "DEFAULTS",
@@ -64,60 +68,6 @@ __all__ = [
     "apply_overrides",
     "parse_override",
 ]
-
-
-# ---------------------------------------------------------------------------
-# Errors
-# ---------------------------------------------------------------------------
-
-
-class ConfigError(ValueError):
-    """A configuration was refused.
-
-    Parameters
-    ----------
-    message : str
-        Human-readable message.  It names the offending key as
-        ``section.key``, the allowed range or values and the offending value.
-    problems : sequence of str, optional
-        The individual problems when several were found at once; defaults to
-        ``(message,)``.
-
-    Attributes
-    ----------
-    problems : tuple of str
-        One entry per problem found.
-    """
-
-    def __init__(self, message: str, problems: Iterable[str] | None = None):
-        super().__init__(message)
-        self.problems: tuple[str, ...] = tuple(problems) if problems else (message,)
-
-    @classmethod
-    def from_problems(cls, problems: Iterable[str], context: str | None = None) -> ConfigError:
-        """Build one error from a list of problems.
-
-        Parameters
-        ----------
-        problems : iterable of str
-            Problem messages (at least one).
-        context : str, optional
-            Prefix such as the file name.
-
-        Returns
-        -------
-        ConfigError
-        """
-        problems = tuple(problems)
-        if len(problems) == 1:
-            message = problems[0]
-        else:
-            message = f"invalid configuration ({len(problems)} problems):\n" + "\n".join(
-                f"  - {p}" for p in problems
-            )
-        if context:
-            message = f"{context}: {message}"
-        return cls(message, problems)
 
 
 _short_repr = reprlib.Repr()
@@ -467,9 +417,7 @@ class Friction(_Section):
 
     SECTION: ClassVar[str] = "friction"
 
-    law: str = _str(
-        "hyperbolic", "local friction law mu(v)", choices=("hyperbolic", "exponential", "amontons")
-    )
+    law: str = _str("hyperbolic", "local friction law mu(v) (frictionfem.friction)", choices=LAWS)
     mu_S: float = _float(0.38, "static friction coefficient", gt=0.0, le=10.0)
     mu_K: float = _float(0.1, "kinetic friction coefficient", ge=0.0, allowed="0 <= mu_K <= friction.mu_S")
     v_c: float = _float(4.81e-4, "characteristic slip velocity of the friction law", gt=0.0)
@@ -663,6 +611,30 @@ class Output(_Section):
     )
 
 
+@dataclass(frozen=True)
+class Fronts(_Section):
+    """``[fronts]``: rupture-front kinematics.
+
+    Attributes
+    ----------
+    threshold : float
+        Slip speed above which a base node counts as unstuck for the rupture-front tip, ``> 0``.
+    smoothing : float
+        Window over which the front speed v_f(x) is smoothed, ``>= mesh.element_size``.
+    """
+
+    SECTION: ClassVar[str] = "fronts"
+
+    threshold: float = _float(
+        1e-6, "slip speed above which a base node counts as unstuck for the rupture-front tip, in sqrt(E/rho)",
+        gt=0.0,
+    )
+    smoothing: float = _float(
+        0.25, "window over which the front speed v_f(x) is smoothed, in H", gt=0.0,
+        allowed="smoothing >= mesh.element_size",
+    )
+
+
 #: Section name -> section dataclass, in file order.
 SECTIONS: Mapping[str, type[_Section]] = MappingProxyType(
     {
@@ -674,6 +646,7 @@ SECTIONS: Mapping[str, type[_Section]] = MappingProxyType(
         "mesh": Mesh,
         "solver": Solver,
         "output": Output,
+        "fronts": Fronts,
     }
 )
 
@@ -704,6 +677,7 @@ class Config:
     mesh: Mesh = field(default_factory=Mesh)
     solver: Solver = field(default_factory=Solver)
     output: Output = field(default_factory=Output)
+    fronts: Fronts = field(default_factory=Fronts)
 
     def __post_init__(self) -> None:
         problems: list[str] = []
@@ -730,6 +704,14 @@ class Config:
             "0 < element_size <= min(geometry.H/4, geometry.L/2)",
             f"= {bound!r} with geometry.H = {g.H!r}, geometry.L = {g.L!r}",
             es <= bound,
+        )
+        sm = self.fronts.smoothing
+        problems += _upper_bound_problem(
+            "fronts.smoothing",
+            sm,
+            "smoothing >= mesh.element_size",
+            f"mesh.element_size = {es!r}",
+            sm >= es,
         )
         if problems:
             raise ConfigError.from_problems(problems)
