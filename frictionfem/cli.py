@@ -1,4 +1,4 @@
-"""Command line: thin wrappers around :mod:`frictionfem.config` and the simulators.
+"""Command line: one table of commands (:data:`COMMANDS`), each the ``cli.py`` of a model package or a tool.
 
 Commands
 --------
@@ -59,28 +59,6 @@ def _load(config: Path, sets: Optional[List[str]]):
     return load_or_exit(load_config, config, sets)
 
 
-from .asperity.cli import gw_command  # noqa: E402
-from .block.cli import block_command  # noqa: E402
-from .granular.impact.cli import impact_command  # noqa: E402
-from .granular.shear.cli import shear_command  # noqa: E402
-from .oned.cli import oned_command  # noqa: E402
-from .sweep_cli import fit_command, sweep_command  # noqa: E402
-
-app.command("run", help="Run the 2D viscoelastic block with local Amontons friction and write a run folder.")(
-    block_command)
-app.command("oned", help="Run the 1D effective sheet model (docs/oned.md) and write a run folder.")(oned_command)
-app.command("sweep", help="Run a load/size sweep (block or 1D) in parallel, resumable; writes results.csv.")(
-    sweep_command)
-app.command("fit", help="Fit y = y0 + C x^a per group of a results.csv, with a bootstrap CI and local slopes.")(
-    fit_command)
-app.command("gw", help="Greenwood-Williamson multi-asperity totals A_r, W, F, mu against separation.")(gw_command)
-app.command("impact", help="Binary impacts of two grains: e_n(v), psi_f(psi_i), e(sin gamma) for the configured "
-            "contact force laws.")(impact_command)
-app.command("shear", help="Sheared 2D granular layer: stick-slip of a spring-driven plate, P(S) and beta'.")(
-    shear_command)
-
-
-@app.command()
 def keys(model: str = typer.Option("block", "--model", help="block | oned | gw | impact | shear")):
     """Print every configuration key: type, default, allowed range, meaning (Markdown)."""
     if model not in KEY_MODELS:
@@ -96,7 +74,7 @@ def keys(model: str = typer.Option("block", "--model", help="block | oned | gw |
         header = header.replace(BLOCK_UNITS, units)
     typer.echo(header + describe_model())
 
-@app.command()
+
 def check(
     config: BlockConfig,
     set_: SetOpt = None,
@@ -104,6 +82,31 @@ def check(
     """Validate a configuration and print it resolved (every default filled in)."""
     cfg = _load(config, set_)
     typer.echo(cfg.to_toml())
+
+
+from .asperity.cli import gw_command  # noqa: E402
+from .block.cli import block_command  # noqa: E402
+from .granular.impact.cli import impact_command  # noqa: E402
+from .granular.shear.cli import shear_command  # noqa: E402
+from .oned.cli import oned_command  # noqa: E402
+from .sweep_cli import fit_command, sweep_command  # noqa: E402
+
+#: the command table: name -> (command body, help; None: the body's docstring).  A new model is
+#: one row here, its command body built with :func:`frictionfem.cli_options.model_command`.
+COMMANDS = {
+    "run": (block_command, "Run the 2D viscoelastic block with local Amontons friction and write a run folder."),
+    "oned": (oned_command, "Run the 1D effective sheet model (docs/oned.md) and write a run folder."),
+    "sweep": (sweep_command, "Run a load/size sweep (block or 1D) in parallel, resumable; writes results.csv."),
+    "fit": (fit_command, "Fit y = y0 + C x^a per group of a results.csv, with a bootstrap CI and local slopes."),
+    "gw": (gw_command, "Greenwood-Williamson multi-asperity totals A_r, W, F, mu against separation."),
+    "impact": (impact_command, "Binary impacts of two grains: e_n(v), psi_f(psi_i), e(sin gamma) for the "
+               "configured contact force laws."),
+    "shear": (shear_command, "Sheared 2D granular layer: stick-slip of a spring-driven plate, P(S) and beta'."),
+    "keys": (keys, None),
+    "check": (check, None),
+}
+for _name, (_command, _help) in COMMANDS.items():
+    app.command(_name, help=_help)(_command)
 
 
 def main() -> None:  # pragma: no cover

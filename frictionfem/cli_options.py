@@ -46,11 +46,48 @@ def run_folder(cfg, config: Path, out):
 def run_or_exit(runner, *args, stops=(), **kwargs):
     """Call ``runner(*args, **kwargs)`` for a command: an existing non-empty run folder exits
     with code 2 (bad input); an exception of a type in ``stops`` (the physics stopped the run,
-    e.g. tensile contact) prints "stopped: ..." and exits with code 3."""
+    e.g. tensile contact) prints "stopped: ..." and exits with code 3.  ``stops`` is a tuple of
+    exception types, or a mapping type -> message template (``{e}``: the exception)."""
     from .io.rundir import RunDirExists
+    templates = dict(stops) if isinstance(stops, dict) else dict.fromkeys(stops, "{e}")
     try:
         return runner(*args, **kwargs)
     except RunDirExists as e:
         fail(f"error: {e}")
-    except tuple(stops) as e:
-        fail(f"stopped: {e}", code=3)
+    except tuple(templates) as e:
+        template = next(t for k, t in templates.items() if isinstance(e, k))
+        fail("stopped: " + template.format(e=e), code=3)
+
+
+def summary_of(res):
+    """(summary dict, run folder) of what a model's run returns: a Result or a summary dict."""
+    if isinstance(res, dict):
+        return res, res["run_dir"]
+    return res.summary, res.run_dir
+
+
+def model_command(name: str, example: str, load, run, report, doc: str, stops=()):
+    """The typer command body of a model: ``CONFIG [--set ...] [--out DIR] [--force] [--quiet]``.
+
+    It loads the config with ``load()(path, sets)`` (a refused config exits with code 2 before
+    anything runs), runs ``run(cfg, out, force, quiet)`` into the run folder (:func:`run_folder`;
+    see :func:`run_or_exit` for ``stops``), prints ``run folder: ...`` and the lines of
+    ``report(summary, quiet)``, and returns what ``run`` returned.  ``load`` (and ``stops``, when
+    it is a function) is called when the command runs, so that importing a command does not
+    import its model.  The body can also be called directly (pass every argument).
+    """
+    def command(config, set_=None, out=None, force=False, quiet=False):
+        cfg = load_or_exit(load(), config, set_)
+        res = run_or_exit(run, cfg, run_folder(cfg, config, out), force, quiet,
+                          stops=stops() if callable(stops) else stops)
+        summary, run_dir = summary_of(res)
+        typer.echo(f"run folder: {run_dir}")
+        for line in report(summary, quiet):
+            typer.echo(line)
+        return res
+
+    command.__name__ = command.__qualname__ = name
+    command.__doc__ = doc
+    command.__annotations__ = {"config": config_arg(example), "set_": SetOpt, "out": OutOpt, "force": ForceOpt,
+                               "quiet": QuietOpt}
+    return command

@@ -285,7 +285,7 @@ def _run_block(cfg, out: Path):
 
 
 def _run_oned(cfg, out: Path):
-    from .oned.cli import run_oned
+    from .oned.run import run_oned
     return run_oned(cfg, out, force=True, progress=False)
 
 

@@ -33,7 +33,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from frictionfem.granular import forces as F, theory as T  # noqa: E402
-from frictionfem.granular.impact.cli import coulomb_threshold_fit  # noqa: E402
+from frictionfem.granular.impact.run import coulomb_threshold_fit  # noqa: E402
 from frictionfem.granular.impact.model import (Grains, binary_impact, braking_efficiency, column_restitution,  # noqa: E402
                                          normal_sweep, oblique_sweep)
 from frictionfem.io import rundir  # noqa: E402

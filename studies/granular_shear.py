@@ -41,7 +41,7 @@ sys.path.insert(0, str(ROOT))
 
 from frictionfem.granular import events as E  # noqa: E402
 from frictionfem.granular.shear import model as S  # noqa: E402
-from frictionfem.granular.shear.cli import analyse, plot_pdf, save_fig, simulate, _fig  # noqa: E402
+from frictionfem.granular.shear.run import analyse, plot_pdf, save_fig, simulate, _fig  # noqa: E402
 from frictionfem.granular.shear.config import load_config  # noqa: E402
 from frictionfem.io import rundir  # noqa: E402
 

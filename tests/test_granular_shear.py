@@ -20,7 +20,8 @@ from typer.testing import CliRunner
 from frictionfem.granular import events as E
 from frictionfem.granular.shear import model as S
 from frictionfem.granular.impact.model import Grains, binary_impact
-from frictionfem.granular.shear.cli import analyse, shear_command, simulate
+from frictionfem.granular.shear.cli import shear_command
+from frictionfem.granular.shear.run import analyse, simulate
 from frictionfem.granular.shear.config import ConfigError, describe, load_config, validate
 
 R, M = 0.5, 1.0                       # disk radius and mass of the collision tests
@@ -168,7 +169,7 @@ def test_impulse_identity_of_the_verlet_scheme():
     """Exact discrete momentum balance: with velocity Verlet, P_N − P_0 = Δt[Σ_{n=1..N} E_n − (E_N − E_0)/2]
     for the total x-momentum of grains and plate, E = spring force − force on the bottom wall (every
     internal force cancels pairwise).  Checks Newton's third law in the pair loop and the plate coupling."""
-    from frictionfem.granular.shear.cli import cell_from_config
+    from frictionfem.granular.shear.run import cell_from_config
     from frictionfem.granular.shear.config import laws_from_config
     cfg = _cfg(0.03, 0.1, 1000.0, 0.0)
     cell, laws = cell_from_config(cfg), laws_from_config(cfg)
@@ -228,7 +229,7 @@ def test_same_seed_same_result_bit_for_bit_and_independent_of_chunking():
     c = simulate(_cfg(0.01, 1e-2, 600.0, 0.0, run__t_pack=300.0, grains__seed=2))
     assert not np.array_equal(a["shear"]["F_spring"], c["shear"]["F_spring"])
     # the chunks the run is cut into (progress updates) do not change a bit
-    from frictionfem.granular.shear.cli import cell_from_config
+    from frictionfem.granular.shear.run import cell_from_config
     from frictionfem.granular.shear.config import laws_from_config
     out = []
     for chunk in (5000, 137):

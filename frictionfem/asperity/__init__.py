@@ -10,7 +10,7 @@ Python API::
 
 Modules: :mod:`.gw` (the tail integrals F_n, closed forms), :mod:`.junction` (laws, totals,
 joint height/radius quadrature), :mod:`.montecarlo` (correlated summit heights),
-:mod:`.config` and :mod:`.cli` (``frictionfem gw``).
+:mod:`.config`, :mod:`.run` (config -> table, summary and run folder) and :mod:`.cli` (``frictionfem gw``).
 """
 
 from .gw import F_n, classic_gw, combined_sigma, exponential_ratio, exponential_totals, gaussian_totals
