@@ -66,19 +66,24 @@ def summary_of(res):
     return res.summary, res.run_dir
 
 
-def model_command(name: str, example: str, load, run, report, doc: str, stops=()):
-    """The typer command body of a model: ``CONFIG [--set ...] [--out DIR] [--force] [--quiet]``.
+def model_command(name: str, package: str, runner: str, example: str, report, doc: str, stops=()):
+    """The typer command body ``<name>_command`` of the model package ``package`` (e.g.
+    ``"frictionfem.oned"``): ``CONFIG [--set ...] [--out DIR] [--force] [--quiet]``.
 
-    It loads the config with ``load()(path, sets)`` (a refused config exits with code 2 before
-    anything runs), runs ``run(cfg, out, force, quiet)`` into the run folder (:func:`run_folder`;
-    see :func:`run_or_exit` for ``stops``), prints ``run folder: ...`` and the lines of
-    ``report(summary, quiet)``, and returns what ``run`` returned.  ``load`` (and ``stops``, when
-    it is a function) is called when the command runs, so that importing a command does not
-    import its model.  The body can also be called directly (pass every argument).
+    It loads the config with ``<package>.config.load_config(path, sets)`` (a refused config
+    exits with code 2 before anything runs), calls ``<package>.run.<runner>(cfg, out,
+    force=..., progress=not quiet)`` with the run folder of :func:`run_folder` (see
+    :func:`run_or_exit` for ``stops``), prints ``run folder: ...`` and the lines of
+    ``report(summary, quiet)``, and returns what the runner returned (a Result or a summary).
+    The model is imported (and ``stops`` called, when it is a function) only when the command
+    runs.  The body can also be called directly (pass every argument).
     """
+    import importlib
+
     def command(config, set_=None, out=None, force=False, quiet=False):
-        cfg = load_or_exit(load(), config, set_)
-        res = run_or_exit(run, cfg, run_folder(cfg, config, out), force, quiet,
+        cfg = load_or_exit(importlib.import_module(package + ".config").load_config, config, set_)
+        run = getattr(importlib.import_module(package + ".run"), runner)
+        res = run_or_exit(run, cfg, run_folder(cfg, config, out), force=force, progress=not quiet,
                           stops=stops() if callable(stops) else stops)
         summary, run_dir = summary_of(res)
         typer.echo(f"run folder: {run_dir}")
@@ -86,7 +91,8 @@ def model_command(name: str, example: str, load, run, report, doc: str, stops=()
             typer.echo(line)
         return res
 
-    command.__name__ = command.__qualname__ = name
+    command.__name__ = command.__qualname__ = name + "_command"
+    command.__module__ = package + ".cli"
     command.__doc__ = doc
     command.__annotations__ = {"config": config_arg(example), "set_": SetOpt, "out": OutOpt, "force": ForceOpt,
                                "quiet": QuietOpt}

@@ -13,6 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..io import rundir
+
 
 def law_from_config(cfg):
     from .junction import hertz_law
@@ -81,19 +83,14 @@ def summarise(cfg, tab: dict) -> dict:
 
 
 def _plots(tab: dict, run_dir: Path, title: str) -> None:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    from ..io.rundir import atomic_path
+    from ..io import plots
     pdir = run_dir / "plots"
     pdir.mkdir(exist_ok=True)
     W = tab["W"]
     ok = W > 0
     for key, name, label in (("A", "A_vs_W", "real contact area $A_r$"), ("F", "F_vs_W", "static friction $F$"),
                              ("mu", "mu_vs_W", r"$\mu = F/W$")):
-        fig = Figure(figsize=(6.0, 4.5), layout="constrained")
-        FigureCanvasAgg(fig)
-        ax = fig.add_subplot()
+        fig, ax = plots.new_figure((6.0, 4.5))
         y = tab[key]
         sel = ok & (y > 0)
         ax.loglog(W[sel], y[sel], "-", label="quadrature / closed form")
@@ -106,18 +103,12 @@ def _plots(tab: dict, run_dir: Path, title: str) -> None:
         ax.set_ylabel(label)
         ax.set_title(title)
         ax.grid(True, which="both", alpha=0.3)
-        try:
-            with atomic_path(pdir / f"{name}.png") as tmp:
-                fig.savefig(tmp, format="png", dpi=150)
-        finally:
-            fig.clear()
+        plots.save_png(fig, pdir / f"{name}.png")
 
 
-def run_gw(cfg, out: Path, force: bool = False) -> dict:
+def run_gw(cfg, out: Path, force: bool = False, progress: bool = False) -> dict:
     """Compute the GW table of a validated config and write the run folder; returns the summary."""
-    from ..io import rundir
-    run_dir = rundir.prepare_run_dir(out, force=force)
-    rundir.write_text_atomic(run_dir / "config.toml", cfg.to_toml())
+    run_dir = rundir.start_run(out, cfg.to_toml(), force=force)
     t0 = time.perf_counter()
     tab = compute(cfg)
     wall = time.perf_counter() - t0
@@ -131,5 +122,4 @@ def run_gw(cfg, out: Path, force: bool = False) -> dict:
     s["run_dir"] = str(run_dir)
     if cfg.output.plots:
         _plots(tab, run_dir, f"GW: {cfg.surface.distribution}, {cfg.junction.type if cfg.junction.gamma is None else 'gamma=%g' % cfg.junction.gamma}")
-    rundir.write_json_atomic(run_dir / "summary.json", s)
-    return s
+    return rundir.finish_run(run_dir, s)

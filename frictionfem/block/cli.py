@@ -10,16 +10,6 @@ from __future__ import annotations
 from ..cli_options import model_command
 
 
-def _load():
-    from .. import load_config
-    return load_config
-
-
-def _run(cfg, out, force, quiet):
-    from .run import simulate
-    return simulate(cfg, out=out, force=force, progress=not quiet)
-
-
 def _report(s, quiet):
     mu = ", ".join(f"{m:.4f}" for m in s["mu_M"])
     yield (f"F_N = {s['F_N']:.4g}; mu_M per cycle = [{mu}]; mu_M_first = {s['mu_M_first']:.4f}; "
@@ -37,5 +27,5 @@ def _stops():
 
 
 block_command = model_command(
-    "block_command", "models/otsuki2013_2d.toml", _load, _run, _report,
+    "block", __package__, "simulate", "models/otsuki2013_2d.toml", _report,
     "Run the 2D viscoelastic block with local Amontons friction and write a run folder.", stops=_stops)

@@ -7,9 +7,12 @@ file in the destination folder, then moved over the target with
 object-oriented :class:`matplotlib.figure.Figure` API, never ``pyplot``, so
 they neither change the user's global backend nor leak open figures.
 
-Default axis labels assume SI units (m, s); pass ``xlabel``/``ylabel``
-style keywords to change them.  This module knows nothing about the physics:
-it plots the arrays it is given.
+Every ``plot_*`` function takes the output PNG ``path`` first and returns
+it as a :class:`pathlib.Path`; ``title`` (optional) is the figure title and
+the keyword-only ``xlabel``/``ylabel`` style arguments are the axis labels.
+Default axis labels assume SI units (m, s).  :func:`new_figure` and
+:func:`save_png` are the same machinery for a model's own figures.  This
+module knows nothing about the physics: it plots the arrays it is given.
 """
 
 from __future__ import annotations
@@ -26,27 +29,42 @@ from matplotlib.figure import Figure
 
 from .rundir import atomic_path
 
-__all__ = ["plot_ratio_vs_U", "plot_front", "plot_xt", "plot_series", "DPI"]
+__all__ = ["plot_ratio_vs_U", "plot_front", "plot_xt", "plot_series", "new_figure", "save_png", "DPI"]
 
 DPI = 150
 _MAX_ANNOTATIONS = 30
 
 
-def _new_figure(figsize: tuple[float, float] = (7.0, 4.5)) -> tuple[Figure, Any]:
+def new_figure(figsize: tuple[float, float] = (7.0, 4.5), rows: int = 1) -> tuple[Figure, Any]:
+    """A figure on the Agg canvas (no pyplot) and its axes: one ``Axes``, or a list of
+    ``rows`` stacked ones when ``rows > 1``."""
     fig = Figure(figsize=figsize, layout="constrained")
     FigureCanvasAgg(fig)
-    ax = fig.add_subplot()
-    return fig, ax
+    if rows == 1:
+        return fig, fig.add_subplot()
+    return fig, [fig.add_subplot(rows, 1, i + 1) for i in range(rows)]
 
 
-def _save(fig: Figure, path: str | os.PathLike) -> Path:
+def save_png(fig: Figure, path: str | os.PathLike, dpi: int = DPI) -> Path:
     """Write ``fig`` atomically as PNG to ``path`` and release it."""
     try:
         with atomic_path(path) as tmp:
-            fig.savefig(tmp, format="png", dpi=DPI)
+            fig.savefig(tmp, format="png", dpi=dpi)
     finally:
         fig.clear()
     return Path(path)
+
+
+def _finish(fig: Figure, ax: Any, path, xlabel: str, ylabel: str, title: str, legend: bool = True) -> Path:
+    """Axis labels, title, grid and legend of a line plot, then :func:`save_png`."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    if title:
+        ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    if legend:
+        ax.legend(loc="best", fontsize=8)
+    return save_png(fig, path)
 
 
 def _as_1d(name: str, values: Any) -> np.ndarray:
@@ -60,6 +78,13 @@ def _same_length(**arrays: np.ndarray) -> None:
     lengths = {k: len(v) for k, v in arrays.items()}
     if len(set(lengths.values())) > 1:
         raise ValueError(f"arrays must have the same length, got {lengths}")
+
+
+def _paired(**arrays: Any) -> list[np.ndarray]:
+    """The arrays as 1-D floats, checked to be of the same length (named in the errors)."""
+    out = {k: _as_1d(k, v) for k, v in arrays.items()}
+    _same_length(**out)
+    return list(out.values())
 
 
 def plot_ratio_vs_U(
@@ -79,8 +104,6 @@ def plot_ratio_vs_U(
 
     Parameters
     ----------
-    path : str or os.PathLike
-        Output PNG.
     U, ratio : array-like, shape (n,)
         Rod displacement and ``F_T/F_N``, drawn as a line.
     peaks_U, peaks_ratio : array-like, shape (p,), optional
@@ -90,24 +113,11 @@ def plot_ratio_vs_U(
     mu_S, mu_K : float, optional
         Static / kinetic friction coefficients, drawn as dashed horizontal
         lines.
-    title : str, optional
-        Figure title.
-    xlabel, ylabel : str, optional
-        Axis labels (keyword only).
-
-    Returns
-    -------
-    pathlib.Path
-        ``path``.
     """
-    U = _as_1d("U", U)
-    ratio = _as_1d("ratio", ratio)
-    _same_length(U=U, ratio=ratio)
-    pU = _as_1d("peaks_U", peaks_U)
-    pr = _as_1d("peaks_ratio", peaks_ratio)
-    _same_length(peaks_U=pU, peaks_ratio=pr)
+    U, ratio = _paired(U=U, ratio=ratio)
+    pU, pr = _paired(peaks_U=peaks_U, peaks_ratio=peaks_ratio)
 
-    fig, ax = _new_figure()
+    fig, ax = new_figure()
     ax.plot(U, ratio, color="C0", lw=1.2, label="$F_T/F_N$")
     if len(pU):
         ax.plot(pU, pr, ls="none", marker="o", ms=6, mfc="none", mew=1.5,
@@ -123,33 +133,16 @@ def plot_ratio_vs_U(
     if mu_K is not None:
         ax.axhline(mu_K, ls="--", lw=1.0, color="0.5", label=rf"$\mu_K$ = {mu_K:.3g}")
     ax.margins(y=0.1)  # room for the peak annotations
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel(ylabel)
-    if title:
-        ax.set_title(title)
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
-    return _save(fig, path)
+    return _finish(fig, ax, path, xlabel, ylabel, title)
 
 
-def plot_front(
-    path: str | os.PathLike,
-    ratio: Any,
-    ell_over_L: Any,
-    precursors_ratio: Any = (),
-    precursors_ell: Any = (),
-    ell_c: Any = (),
-    title: str = "",
-    *,
-    xlabel: str = "force ratio $F_T/F_N$ (–)",
-    ylabel: str = r"slipped length $\ell/L$ (–)",
-) -> Path:
+def plot_front(path: str | os.PathLike, ratio: Any, ell_over_L: Any, precursors_ratio: Any = (),
+               precursors_ell: Any = (), ell_c: Any = (), title: str = "", *,
+               xlabel: str = "force ratio $F_T/F_N$ (–)", ylabel: str = r"slipped length $\ell/L$ (–)") -> Path:
     """Plot the extent of the slipping region against the force ratio.
 
     Parameters
     ----------
-    path : str or os.PathLike
-        Output PNG.
     ratio, ell_over_L : array-like, shape (n,)
         ``F_T/F_N`` (horizontal) and the normalised front position
         ``ell/L`` (vertical), drawn as a line.
@@ -157,25 +150,12 @@ def plot_front(
         Arrested precursors (ratio and ``ell/L`` at arrest), drawn as markers.
     ell_c : float or array-like, optional
         Critical length(s) ``ell_c/L``, drawn as dotted horizontal lines.
-    title : str, optional
-        Figure title.
-    xlabel, ylabel : str, optional
-        Axis labels (keyword only).
-
-    Returns
-    -------
-    pathlib.Path
-        ``path``.
     """
-    ratio = _as_1d("ratio", ratio)
-    ell = _as_1d("ell_over_L", ell_over_L)
-    _same_length(ratio=ratio, ell_over_L=ell)
-    pr = _as_1d("precursors_ratio", precursors_ratio)
-    pe = _as_1d("precursors_ell", precursors_ell)
-    _same_length(precursors_ratio=pr, precursors_ell=pe)
+    ratio, ell = _paired(ratio=ratio, ell_over_L=ell_over_L)
+    pr, pe = _paired(precursors_ratio=precursors_ratio, precursors_ell=precursors_ell)
     ellc = np.atleast_1d(np.asarray(ell_c, dtype=float)).ravel()
 
-    fig, ax = _new_figure()
+    fig, ax = new_figure()
     ax.plot(ratio, ell, color="C0", lw=1.2, label=r"$\ell/L$")
     if len(pr):
         ax.plot(pr, pe, ls="none", marker="s", ms=6, color="C1",
@@ -185,13 +165,7 @@ def plot_front(
                    label=r"$\ell_c/L$" if i == 0 else None)
     top = np.nanmax(np.concatenate([ell, pe, ellc, [1.0]]))
     ax.set_ylim(0.0, 1.05 * top if np.isfinite(top) else 1.05)
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel(ylabel)
-    if title:
-        ax.set_title(title)
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
-    return _save(fig, path)
+    return _finish(fig, ax, path, xlabel, ylabel, title)
 
 
 def plot_xt(
@@ -212,10 +186,11 @@ def plot_xt(
 ) -> Path:
     """Plot a space-time map of an interface field.
 
+    The rows are sorted by time and the columns by position before drawing
+    (``pcolormesh`` with nearest shading), so neither needs to be ordered.
+
     Parameters
     ----------
-    path : str or os.PathLike
-        Output PNG.
     x : array-like, shape (nx,)
         Positions along the interface (horizontal axis).  Need not be
         sorted or uniform.
@@ -231,23 +206,16 @@ def plot_xt(
     log : bool, default True
         Logarithmic colour scale.  Values ``<= floor`` (including zeros and
         negative values: pass magnitudes) are clipped to ``floor``.
-    title : str, optional
-        Figure title.
     unit : str or None, default "m/s"
         Unit of the field, for the colour-bar label (keyword only).
     floor : float, optional
         Lower end of the log scale; default ``max(field) * 10**-decades``.
     decades : float, default 6
         Decades shown below the maximum when ``floor`` is not given.
-    xlabel, tlabel : str, optional
-        Axis labels (keyword only).
+    tlabel : str, optional
+        Label of the time axis (keyword only).
     cmap : str, default "viridis"
         Colour map (keyword only).
-
-    Returns
-    -------
-    pathlib.Path
-        ``path``.
     """
     x = _as_1d("x", x)
     t = _as_1d("t", t)
@@ -278,7 +246,7 @@ def plot_xt(
         hi = float(finite.max()) if finite.size else 1.0
         norm = Normalize(vmin=lo, vmax=hi if hi > lo else lo + 1.0)
 
-    fig, ax = _new_figure((7.5, 5.0))
+    fig, ax = new_figure((7.5, 5.0))
     mesh = ax.pcolormesh(x, t, np.ma.masked_invalid(shown), shading="nearest",
                          norm=norm, cmap=cmap, rasterized=True)
     cb = fig.colorbar(mesh, ax=ax)
@@ -287,7 +255,7 @@ def plot_xt(
     ax.set_ylabel(tlabel)
     if title:
         ax.set_title(title)
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def plot_series(
@@ -304,27 +272,19 @@ def plot_series(
 
     Parameters
     ----------
-    path : str or os.PathLike
-        Output PNG.
     t : array-like, shape (n,)
         Common abscissa.
     series : mapping of str to array-like, shape (n,)
         Label -> values; one line each, with a legend.
     xlabel, ylabel : str
-        Axis labels (include the units, e.g. ``"t (s)"``, ``"energy (J/m)"``).
-    title : str, optional
-        Figure title.
+        Axis labels (required here; include the units, e.g. ``"t (s)"``,
+        ``"energy (J/m)"``).
     styles : mapping of str to dict, optional
         Extra ``Axes.plot`` keywords per label (keyword only), e.g.
         ``{"total": {"color": "k", "ls": "--"}}``.
-
-    Returns
-    -------
-    pathlib.Path
-        ``path``.
     """
     t = _as_1d("t", t)
-    fig, ax = _new_figure()
+    fig, ax = new_figure()
     styles = styles or {}
     for name, values in series.items():
         v = _as_1d(str(name), values)
@@ -332,11 +292,4 @@ def plot_series(
             fig.clear()
             raise ValueError(f"series '{name}' has {len(v)} values, t has {len(t)}")
         ax.plot(t, v, lw=1.2, label=str(name), **dict(styles.get(name, {})))
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel(ylabel)
-    if title:
-        ax.set_title(title)
-    ax.grid(True, alpha=0.3)
-    if series:
-        ax.legend(loc="best", fontsize=8)
-    return _save(fig, path)
+    return _finish(fig, ax, path, xlabel, ylabel, title, legend=bool(series))

@@ -11,6 +11,12 @@ that never leave a half-written file behind:
 * :class:`CsvAppender` is for time series of long runs: every row is flushed
   as soon as it is appended, so an interrupted run keeps the rows so far.
 
+Every ``*_atomic`` writer takes the destination file first (its directory
+must exist) and returns it as a :class:`pathlib.Path`.  A model's run opens
+its folder with :func:`start_run` (the resolved ``config.toml`` first) and
+closes it with :func:`finish_run` (``summary.json`` last: its presence marks
+a complete run).
+
 This module knows nothing about the physics; it only moves bytes.
 """
 
@@ -33,6 +39,8 @@ import numpy as np
 __all__ = [
     "RunDirExists",
     "prepare_run_dir",
+    "start_run",
+    "finish_run",
     "atomic_path",
     "write_text_atomic",
     "write_bytes_atomic",
@@ -151,6 +159,21 @@ def prepare_run_dir(path: str | os.PathLike, force: bool = False) -> Path:
     return p
 
 
+def start_run(path: str | os.PathLike, config_toml: str, force: bool = False) -> Path:
+    """:func:`prepare_run_dir` and write ``config_toml`` (the resolved configuration) into it
+    as ``config.toml``, the first file of a run folder; returns the folder."""
+    run_dir = prepare_run_dir(path, force=force)
+    write_text_atomic(run_dir / "config.toml", config_toml)
+    return run_dir
+
+
+def finish_run(run_dir: str | os.PathLike, summary: Any) -> Any:
+    """Write ``summary`` as ``summary.json``, the last file of a run folder (its presence marks a
+    complete run); returns ``summary``."""
+    write_json_atomic(Path(run_dir) / "summary.json", summary)
+    return summary
+
+
 # --------------------------------------------------------------------------
 # atomic writers
 # --------------------------------------------------------------------------
@@ -223,20 +246,7 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
 
 
 def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> Path:
-    """Atomically write ``data`` to ``path``.
-
-    Parameters
-    ----------
-    path : str or os.PathLike
-        Destination file; its directory must exist.
-    data : bytes
-        Complete file contents.
-
-    Returns
-    -------
-    pathlib.Path
-        ``path``.
-    """
+    """Atomically write the complete file contents ``data`` to ``path``."""
     with atomic_path(path) as tmp:
         with open(tmp, "wb") as fh:
             fh.write(data)
@@ -244,20 +254,7 @@ def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> Path:
 
 
 def write_text_atomic(path: str | os.PathLike, text: str) -> Path:
-    """Atomically write a UTF-8 text file.
-
-    Parameters
-    ----------
-    path : str or os.PathLike
-        Destination file; its directory must exist.
-    text : str
-        Complete file contents (written verbatim, no newline translation).
-
-    Returns
-    -------
-    pathlib.Path
-        ``path``.
-    """
+    """Atomically write the complete ``text`` as UTF-8, verbatim (no newline translation)."""
     return write_bytes_atomic(path, text.encode("utf-8"))
 
 
@@ -325,25 +322,9 @@ def write_json_atomic(path: str | os.PathLike, obj: Any) -> Path:
 
     The object is converted with :func:`to_jsonable` first (numpy scalars and
     arrays to plain Python, NaN/inf to ``null``) and fully serialised before
-    the destination is touched, so a serialisation error leaves an existing
-    file unchanged.
-
-    Parameters
-    ----------
-    path : str or os.PathLike
-        Destination file; its directory must exist.
-    obj : object
-        Data to write.
-
-    Returns
-    -------
-    pathlib.Path
-        ``path``.
-
-    Raises
-    ------
-    TypeError
-        ``obj`` contains something that cannot be represented in JSON.
+    the destination is touched, so a serialisation error (``TypeError``:
+    ``obj`` holds something JSON cannot represent) leaves an existing file
+    unchanged.
     """
     text = json.dumps(to_jsonable(obj), indent=2, allow_nan=False, ensure_ascii=False)
     return write_text_atomic(path, text + "\n")
@@ -381,30 +362,14 @@ def format_csv_value(value: Any) -> str:
 
 
 def write_csv_atomic(path: str | os.PathLike, columns: Mapping[str, Any]) -> Path:
-    """Atomically write columns of equal length as a CSV file.
+    """Atomically write ``columns`` (name -> 1-D values, all of the same length) as a CSV file.
 
-    Parameters
-    ----------
-    path : str or os.PathLike
-        Destination file; its directory must exist.
-    columns : mapping of str to array-like
-        Column name -> 1-D values, all of the same length.  The header row
-        holds the names in mapping order; row ``i`` holds element ``i`` of
-        every column.  Floats are written with full precision (see
-        :func:`format_csv_value`), so ``np.genfromtxt(path, delimiter=",",
-        names=True)`` or ``np.loadtxt(path, delimiter=",", skiprows=1)``
-        gives back the identical numbers.
-
-    Returns
-    -------
-    pathlib.Path
-        ``path``.
-
-    Raises
-    ------
-    ValueError
-        A column is not one-dimensional, lengths differ, or there are no
-        columns.
+    The header row holds the names in mapping order; row ``i`` holds element
+    ``i`` of every column.  Floats are written with full precision (see
+    :func:`format_csv_value`), so ``np.genfromtxt(path, delimiter=",",
+    names=True)`` or ``np.loadtxt(path, delimiter=",", skiprows=1)`` gives
+    back the identical numbers.  ``ValueError``: a column is not
+    one-dimensional, lengths differ, or there are no columns.
     """
     if not columns:
         raise ValueError("write_csv_atomic needs at least one column")
@@ -428,22 +393,11 @@ def write_csv_atomic(path: str | os.PathLike, columns: Mapping[str, Any]) -> Pat
 
 
 def save_npz_atomic(path: str | os.PathLike, **arrays: Any) -> Path:
-    """Atomically save arrays to an uncompressed ``.npz`` archive.
+    """Atomically save ``arrays`` by name to an uncompressed ``.npz`` archive (read back with
+    ``np.load(path)[name]``).
 
     Unlike :func:`numpy.savez` called with a file name, no ``.npz`` suffix is
     appended: the archive is written to exactly ``path``.
-
-    Parameters
-    ----------
-    path : str or os.PathLike
-        Destination file; its directory must exist.
-    **arrays : array-like
-        Arrays to store, by name (read back with ``np.load(path)[name]``).
-
-    Returns
-    -------
-    pathlib.Path
-        ``path``.
     """
     with atomic_path(path) as tmp:
         # an open file object: numpy does not touch the name

@@ -10,16 +10,6 @@ from __future__ import annotations
 from ..cli_options import model_command
 
 
-def _load():
-    from .config import load_config
-    return load_config
-
-
-def _run(cfg, out, force, quiet):
-    from .run import run_oned
-    return run_oned(cfg, out, force=force, progress=not quiet)
-
-
 def _report(s, quiet):
     mus = ", ".join(f"{m:.4f}" for m in s["mu_M"])
     yield (f"F_N = {s['F_N']:.4g}; mu_M per cycle = [{mus}]; mu_M_first = {s['mu_M_first']:.4f}; "
@@ -36,6 +26,6 @@ def _stops():
 
 
 oned_command = model_command(
-    "oned_command", "models/oned_otsuki2013.toml", _load, _run, _report,
+    "oned", __package__, "run_oned", "models/oned_otsuki2013.toml", _report,
     "Run the 1D viscoelastic sheet with local friction and write a run folder.",
     stops=_stops)

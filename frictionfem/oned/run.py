@@ -18,8 +18,7 @@ def run_oned(cfg, out: Path, force: bool = False, progress: bool = False):
     from . import theory
     from .model import simulate
 
-    run_dir = rundir.prepare_run_dir(out, force=force)
-    rundir.write_text_atomic(run_dir / "config.toml", cfg.to_toml())
+    run_dir = rundir.start_run(out, cfg.to_toml(), force=force)
     res = simulate(cfg, progress=progress)
     pr = theory.params_from_config(cfg)
     P, L = cfg.loading.P_ext, cfg.geometry.L
@@ -33,7 +32,7 @@ def run_oned(cfg, out: Path, force: bool = False, progress: bool = False):
     rundir.save_npz_atomic(run_dir / "interface.npz", **res.interface)
     if cfg.output.plots:
         _plots(res, run_dir)
-    rundir.write_json_atomic(run_dir / "summary.json", s)
+    rundir.finish_run(run_dir, s)
     return res
 
 

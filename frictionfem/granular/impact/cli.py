@@ -10,16 +10,6 @@ from __future__ import annotations
 from ...cli_options import model_command
 
 
-def _load():
-    from .config import load_config
-    return load_config
-
-
-def _run(cfg, out, force, quiet):
-    from .run import run_impact
-    return run_impact(cfg, out, force=force)
-
-
 def _report(s, quiet):
     line = (f"normal law {s['normal_law']['name']}: e_n in [{s['e_n_range'][0]:.4f}, {s['e_n_range'][1]:.4f}], "
             f"t_n in [{s['t_n_range'][0]:.4g}, {s['t_n_range'][1]:.4g}] s")
@@ -41,5 +31,5 @@ def _report(s, quiet):
 
 
 impact_command = model_command(
-    "impact_command", "models/cellulose_acetate.toml", _load, _run, _report,
+    "impact", __package__, "run_impact", "models/cellulose_acetate.toml", _report,
     "Binary impacts of two grains: e_n(v) and psi_f(psi_i), e(sin gamma) for the configured laws.")

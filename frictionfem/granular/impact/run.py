@@ -118,29 +118,24 @@ def summarise(res: dict) -> dict:
     return s
 
 
-def _save(fig, path):
-    from ...io.rundir import atomic_path
-    try:
-        with atomic_path(path) as tmp:
-            fig.savefig(tmp, format="png", dpi=150)
-    finally:
-        fig.clear()
-
-
-def _fig():
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-    fig = Figure(figsize=(6.0, 4.5), layout="constrained")
-    FigureCanvasAgg(fig)
-    return fig, fig.add_subplot()
+def _save_plot(fig, ax, path, xlabel: str, ylabel: str, title: str, which: str = "major") -> None:
+    """Labels, title, grid, legend of one impact plot, then write it (150 dpi PNG)."""
+    from ...io.plots import save_png
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(True, which=which, alpha=0.3)
+    ax.legend()
+    save_png(fig, path)
 
 
 def _plots(res: dict, run_dir: Path, psi_max: float, v_rel: float) -> None:
+    from ...io.plots import new_figure
     pdir = run_dir / "plots"
     pdir.mkdir(exist_ok=True)
     normal, tangential = res["laws"]
     ns, ob = res["normal"], res["oblique"]
-    fig, ax = _fig()
+    fig, ax = new_figure((6.0, 4.5))
     ax.semilogx(ns["v"], ns["e_n"], "o-", ms=3, label=f"simulation ({normal.name})")
     if np.isfinite(ns["theory"]["e_n"]).any():
         ax.semilogx(ns["v"], ns["theory"]["e_n"], "k--", lw=1, label="closed form")
@@ -148,38 +143,27 @@ def _plots(res: dict, run_dir: Path, psi_max: float, v_rel: float) -> None:
     pad = max(0.05 * (hi - lo), 0.02)                  # a constant e_n (linear law) is a flat line
     ax.set_ylim(lo - pad, hi + pad)
     ax.ticklabel_format(axis="y", useOffset=False)
-    ax.set_xlabel("impact velocity $v_n^i$ [m/s]")
-    ax.set_ylabel("coefficient of normal restitution $e_n$")
-    ax.set_title(f"head-on impacts, normal law {normal.name}")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend()
-    _save(fig, pdir / "en_vs_v.png")
+    _save_plot(fig, ax, pdir / "en_vs_v.png", "impact velocity $v_n^i$ [m/s]",
+               "coefficient of normal restitution $e_n$", f"head-on impacts, normal law {normal.name}", "both")
+    title = f"normal {normal.name}, tangential {tangential.name}, |v| = {v_rel:g} m/s"
     sel = ob["psi_i"] <= psi_max + 1e-12
-    fig, ax = _fig()
+    fig, ax = new_figure((6.0, 4.5))
     ax.plot(ob["psi_i"][sel], ob["psi_f"][sel], "o-", ms=3, label=f"{tangential.name}")
     ax.plot([0, psi_max], [0, psi_max], ":", color="0.5", lw=1, label=r"$e_t = 1$")
     ax.axhline(0, color="0.5", lw=0.8)
-    ax.set_xlabel(r"$\psi_i = v_s^i/|v_n^i|$")
-    ax.set_ylabel(r"$\psi_f = v_s^f/|v_n^i|$")
-    ax.set_title(f"normal {normal.name}, tangential {tangential.name}, |v| = {v_rel:g} m/s")
-    ax.grid(True, alpha=0.3)
-    ax.legend()
-    _save(fig, pdir / "psi_f_vs_psi_i.png")
-    fig, ax = _fig()
+    _save_plot(fig, ax, pdir / "psi_f_vs_psi_i.png", r"$\psi_i = v_s^i/|v_n^i|$", r"$\psi_f = v_s^f/|v_n^i|$",
+               title)
+    fig, ax = new_figure((6.0, 4.5))
     ax.plot(ob["sin_gamma"], ob["e"], "o-", ms=3, label=tangential.name)
-    ax.set_xlabel(r"impact offset $\sin\gamma$")
-    ax.set_ylabel(r"coefficient of total restitution $e$")
-    ax.set_title(f"normal {normal.name}, tangential {tangential.name}, |v| = {v_rel:g} m/s")
-    ax.grid(True, alpha=0.3)
-    ax.legend()
-    _save(fig, pdir / "e_vs_sin_gamma.png")
+    _save_plot(fig, ax, pdir / "e_vs_sin_gamma.png", r"impact offset $\sin\gamma$",
+               r"coefficient of total restitution $e$", title)
 
 
-def run_impact(cfg, out: Path, force: bool = False) -> dict:
-    """Run both sweeps of a validated config and write the run folder; returns the summary."""
+def run_impact(cfg, out: Path, force: bool = False, progress: bool = False) -> dict:
+    """Run both sweeps of a validated config and write the run folder; returns the summary
+    (``progress`` is accepted for the common runner signature; the sweeps take seconds)."""
     from ...io import rundir
-    run_dir = rundir.prepare_run_dir(out, force=force)
-    rundir.write_text_atomic(run_dir / "config.toml", cfg.to_toml())
+    run_dir = rundir.start_run(out, cfg.to_toml(), force=force)
     t0 = time.perf_counter()
     res = compute(cfg)
     wall = time.perf_counter() - t0
@@ -198,5 +182,4 @@ def run_impact(cfg, out: Path, force: bool = False) -> dict:
     s["run_dir"] = str(run_dir)
     if cfg.output.plots:
         _plots(res, run_dir, cfg.impact.psi_max, cfg.impact.v_rel)
-    rundir.write_json_atomic(run_dir / "summary.json", s)
-    return s
+    return rundir.finish_run(run_dir, s)

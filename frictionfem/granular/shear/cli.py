@@ -10,16 +10,6 @@ from __future__ import annotations
 from ...cli_options import model_command
 
 
-def _load():
-    from .config import load_config
-    return load_config
-
-
-def _run(cfg, out, force, quiet):
-    from .run import run_shear
-    return run_shear(cfg, out, force=force, quiet=quiet)
-
-
 def _fmt_fit(f) -> str:
     if f.get("beta") is None:
         return f"no fit ({f.get('reason', 'too few events')})"
@@ -39,5 +29,5 @@ def _report(s, quiet):
 
 
 shear_command = model_command(
-    "shear_command", "models/granular_shear.toml", _load, _run, _report,
+    "shear", __package__, "run_shear", "models/granular_shear.toml", _report,
     "Sheared 2D granular layer: stick-slip of a spring-driven plate, slip events, P(S) and beta'.")

@@ -155,21 +155,15 @@ def summarise(cfg, res: dict, an: dict) -> dict:
 
 # ----------------------------------------------------------------------------- plots
 def _fig(h=4.5, w=6.5, rows=1):
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-    fig = Figure(figsize=(w, h), layout="constrained")
-    FigureCanvasAgg(fig)
-    axes = [fig.add_subplot(rows, 1, i + 1) for i in range(rows)]
-    return fig, axes
+    """A figure of ``rows`` stacked axes (always a list) of the shear plots."""
+    from ...io.plots import new_figure
+    fig, axes = new_figure((w, h), rows)
+    return fig, (axes if rows > 1 else [axes])
 
 
 def save_fig(fig, path) -> None:
-    from ...io.rundir import atomic_path
-    try:
-        with atomic_path(path) as tmp:
-            fig.savefig(tmp, format="png", dpi=130)
-    finally:
-        fig.clear()
+    from ...io.plots import save_png
+    save_png(fig, path, dpi=130)
 
 
 def plot_friction(ax, rec, an, label=None, events=True):
@@ -262,17 +256,15 @@ def write_tables(run_dir: Path, rec: dict | None, an: dict) -> None:
         rundir.write_csv_atomic(run_dir / "pdf.csv", cols)
 
 
-def run_shear(cfg, out: Path, force: bool = False, quiet: bool = False) -> dict:
+def run_shear(cfg, out: Path, force: bool = False, progress: bool = False) -> dict:
     """Simulate and analyse a validated config and write the run folder; returns the summary."""
     from ...io import rundir
-    run_dir = rundir.prepare_run_dir(out, force=force)
-    rundir.write_text_atomic(run_dir / "config.toml", cfg.to_toml())
-    res = simulate(cfg, progress=not quiet)
+    run_dir = rundir.start_run(out, cfg.to_toml(), force=force)
+    res = simulate(cfg, progress=progress)
     an = analyse(res["shear"], cfg, res["cell"].plate_mass)
     write_tables(run_dir, res["shear"] if cfg.output.series else None, an)
     s = summarise(cfg, res, an)
     s["run_dir"] = str(run_dir)
     if cfg.output.plots:
         _plots(cfg, res, an, run_dir)
-    rundir.write_json_atomic(run_dir / "summary.json", s)
-    return s
+    return rundir.finish_run(run_dir, s)
