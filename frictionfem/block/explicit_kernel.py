@@ -35,10 +35,13 @@ def _smooth(s):
 
 @njit(cache=True)
 def explicit_chunk(nsteps, t, dt, u, vh, m, Kp, Ki, Kx, Cp, Ci, Cx, f_top, P_ext, t_pre, V, t_push, ramp,
-                   bx, bz, rx, zextra, law, slip, mu_S, mu_K, v_c, unilateral, fb, N, state, slipped_any, acc):
+                   bx, bz, rx, zextra, law, slip, mu_S, mu_K, v_c, unilateral, fb, N, state, slipped_any, acc,
+                   thr, t_switch):
     """Advance ``nsteps`` steps in place.  ``acc`` (float64[9]) accumulates
     [W_rod, W_top, D_visc, D_fric, F_T_last, F_T_max, U_at_max, t_at_max, x-impulse of rod and friction];
-    returns (t, all_slipped_once, max slip rate, tensile node index or −1)."""
+    ``t_switch`` (float64[nb], NaN on entry) gets the end time of the first step of the chunk at
+    which a base node's slip speed rose above ``thr`` (a stick->slip switch of the front tip; it
+    only reads the state); returns (t, all_slipped_once, max slip rate, tensile node index or −1)."""
     n = u.size
     nb = bx.size
     Fint = np.empty(n)
@@ -98,6 +101,8 @@ def explicit_chunk(nsteps, t, dt, u, vh, m, Kp, Ki, Kx, Cp, Ci, Cx, f_top, P_ext
             w = node_slip_speed(law, slip, abs(a), c, Nk, mu_S, mu_K, v_c)
             vb = math.copysign(w, a) if w > 0.0 else 0.0
             fb[k] = (vb - a) / c
+            if abs(vb) > thr and abs(vh[ix]) <= thr and math.isnan(t_switch[k]):
+                t_switch[k] = t + dt
             vn[ix] = vb
             if state[k] == 2:
                 nslip += 1

@@ -39,6 +39,12 @@ energy budget
     viscous and frictional dissipation; the integrator's own numerical dissipation (zero for
     θ = ½); ``residual_rel`` = (work in − stored − dissipated)/work in, where "dissipated"
     includes the numerical part, and ``residual_rel_physical`` leaves that part out.
+rupture fronts (issue 19)
+    every base node's stick→slip switch time (slip speed rising above ``fronts.threshold``)
+    is recorded at the step it happens (explicit runs: inside the kernel's chunk); per arrested
+    precursor and per bulk slip the front (its nodes' switch times), nucleation site, direction,
+    speed v_f(x) and class against c_s, c_R, c_p (definitions in :mod:`.fronts`), plus τ and p
+    along the base at the last quasi-static step and at the last step before each bulk slip.
 """
 
 from __future__ import annotations
@@ -51,6 +57,7 @@ import numpy as np
 
 from ..fronts import front_extent as _front
 from ..fronts import two_line_fit
+from . import fronts as _fk
 
 
 # the columns of history.csv, in order
@@ -119,6 +126,7 @@ class Observer:
         # at most fast_rate), fast (a faster front), sliding (inside a bulk-slip event)
         self.steps_by_phase = {"preload": 0, "stuck": 0, "creep": 0, "fast": 0, "sliding": 0}
         self.new_events: list[str] = []   # names of events seen in the last step (for snapshots)
+        self._init_fronts()
 
     @property
     def n_events(self) -> int:
@@ -129,6 +137,7 @@ class Observer:
         ops = self.ops
         self.n_steps += 1
         self.new_events = []
+        ep_was = self.ep_active
         W = self.W
         W["rod"] += s.dW_rod
         W["top"] += s.dW_top
@@ -243,6 +252,7 @@ class Observer:
             fi["lifted"].append(s.state == 2)
             if len(fi["t"]) * self._xt_row_bytes > self.xt_max_bytes:
                 self._thin_xt()
+        self._observe_fronts(s, pushing, ep_was, vmax)
 
     @property
     def hist(self) -> dict[str, list]:
@@ -261,6 +271,124 @@ class Observer:
             self.iface[key] = [r for r, kp in zip(rows, keep) if kp]
         self._xt_event = [e for e, kp in zip(self._xt_event, keep) if kp]
         self._xt_stride *= 2
+
+    # -- rupture fronts (issue 19): read the step, never change it ---------------------
+    def _init_fronts(self) -> None:
+        fr = getattr(self.cfg, "fronts", None)
+        self.front_threshold = float(getattr(fr, "threshold", 1e-6))
+        self.front_smoothing = float(getattr(fr, "smoothing", 0.25 * self.cfg.geometry.H))
+        self.wave_speeds = _fk.wave_speeds_of(self.cfg)
+        nb = self.nb
+        self._on = np.zeros(nb, bool)             # slip speed above the threshold at the last step
+        self._win = None                          # the front being collected (see _open_window)
+        self._qs = None                           # (t, f_base, N_base) at the last quasi-static step
+        self._before = None                       # (t, f_base, N_base) of the previous step
+        self._bulk_open = False                   # the window belongs to a started bulk slip
+        self.front_records: list[dict] = []
+
+    def _open_window(self, t, on) -> None:
+        """A new front window from time t: the nodes slipping now are its pre-slipped zone; the
+        others get the time of their first stick→slip switch inside the window."""
+        nb = self.nb
+        self._win = {"t0": t, "pre": on.copy(), "t": np.full(nb, np.nan), "dt": np.full(nb, np.nan),
+                     "q": np.full(nb, np.nan)}
+        self._bulk_open = False
+
+    def _observe_fronts(self, s, pushing: bool, ep_was: bool, vmax: float) -> None:
+        """Front windows: one opens at the start of the push, after every arrested precursor
+        and at the end of every bulk slip; an arrested precursor closes it, a bulk slip closes
+        it once every node outside its pre-slipped zone has switched (or at the slip's end)."""
+        on = np.abs(s.v_base) > self.front_threshold
+        tsw = s.extra.get("t_switch")
+        if tsw is None:                           # implicit: a switch at this accepted step
+            new = on & ~self._on
+            tsw = np.where(new, s.t, np.nan)
+        else:                                     # explicit: recorded inside the chunk
+            new = np.isfinite(tsw)
+        self._on = on
+        if pushing:
+            if self._win is None and not self.in_event:
+                self._open_window(s.t, on & ~new)
+            w = self._win
+            if w is not None:
+                fill = new & np.isnan(w["t"]) & ~w["pre"]
+                if fill.any():
+                    w["t"] = np.where(fill, tsw, w["t"])
+                    w["dt"] = np.where(fill, s.dt, w["dt"])
+                    if self._before is not None:      # |τ|/(μ_S p) at the step before the switch
+                        f0, N0 = self._before[1], self._before[2]
+                        with np.errstate(divide="ignore", invalid="ignore"):
+                            q = np.abs(f0) / (self.cfg.friction.mu_S * N0)
+                        w["q"] = np.where(fill, q, w["q"])
+                if "precursor" in self.new_events and not self._bulk_open:
+                    self._add_front("precursor", w, s.t)
+                    self._open_window(s.t, on)
+                    w = self._win
+                if "bulk_start" in self.new_events:
+                    self._bulk_open = True
+                    w["t_start"] = s.t
+                    w["profiles"] = {}
+                    trib = self.ops.trib
+                    for name, rec in (("qs", self._qs), ("before", self._before)):
+                        if rec is not None:
+                            w["profiles"].update({f"t_{name}": rec[0], f"tau_{name}": -rec[1] / trib,
+                                                  f"p_{name}": rec[2] / trib})
+                if self._bulk_open and ("bulk_end" in self.new_events or np.isfinite(w["t"][~w["pre"]]).all()):
+                    self._add_front("bulk", w, w["t_start"])
+                    self._win = None
+            if not self.in_event and vmax <= self.fast_rate:
+                self._qs = (s.t, s.f_base, s.N_base)
+            if "bulk_end" in self.new_events:
+                self._qs = None
+                self._open_window(s.t, on)
+        self._before = (s.t, s.f_base, s.N_base)
+
+    def _add_front(self, kind, w, t_ref) -> None:
+        self.front_records.append(self._front_record(kind, w, t_ref))
+
+    def _front_record(self, kind, w, t_ref) -> dict:
+        t, dt = w["t"], w["dt"]
+        a = _fk.analyse_front(self.x, t, self.front_smoothing, self.wave_speeds)
+        ok = np.isfinite(t)
+        rec = {k: v for k, v in a.items() if k != "velocity"}
+        rec.update(kind=kind, index=sum(1 for r in self.front_records if r["summary"]["kind"] == kind),
+                   cycle=max(len(self.cycles) - 1, 0) if kind == "precursor" else len(self.events) - 1,
+                   t_window=w["t0"], t_ref=t_ref,
+                   t_resolution_max=float(np.max(dt[ok])) if ok.any() else math.nan,
+                   pre_slipped_extent=float(_front(w["pre"], self.x, self.L)), n_pre_slipped=int(w["pre"].sum()))
+        q = w["q"][ok]
+        q = q[np.isfinite(q)]
+        rec["tau_over_muS_p_before_switch_median"] = float(np.median(q)) if q.size else math.nan
+        rec["tau_over_muS_p_before_switch_min"] = float(np.min(q)) if q.size else math.nan
+        return {"summary": rec, "t_switch": t.copy(), "dt": dt.copy(), "velocity": a["velocity"],
+                "pre": w["pre"].copy(), "q_before_switch": w["q"].copy(), "profiles": dict(w.get("profiles", {}))}
+
+    def fronts(self) -> dict:
+        """The front observables so far: ``summary`` (for summary.json: wave speeds, settings
+        and one entry per event), ``rows`` (fronts.csv columns) and ``records`` (per event the
+        per-node arrays and the τ, p profiles).  Reads only; a bulk front still collecting
+        switch times at the end of the run is analysed as it stands."""
+        recs = list(self.front_records)
+        if self._bulk_open and self._win is not None:
+            recs.append(self._front_record("bulk", self._win, self._win["t_start"]))
+        cols = {k: [] for k in ("event", "kind", "index", "x", "t_switch", "speed", "velocity", "t_resolution",
+                                "tau_over_muS_p_before")}
+        for i, r in enumerate(recs):
+            t = r["t_switch"]
+            for k in np.flatnonzero(np.isfinite(t)):
+                cols["event"].append(i)
+                cols["kind"].append(r["summary"]["kind"])
+                cols["index"].append(r["summary"]["index"])
+                cols["x"].append(float(self.x[k]))
+                cols["t_switch"].append(float(t[k]))
+                cols["velocity"].append(float(r["velocity"][k]))
+                cols["speed"].append(abs(float(r["velocity"][k])))
+                cols["t_resolution"].append(float(r["dt"][k]))
+                cols["tau_over_muS_p_before"].append(float(r["q_before_switch"][k]))
+        summ = {"wave_speeds": dict(self.wave_speeds), "threshold": self.front_threshold,
+                "smoothing": self.front_smoothing,
+                "events": [dict(r["summary"], event=i) for i, r in enumerate(recs)]}
+        return {"summary": summ, "rows": cols, "records": recs}
 
     # -- results ---------------------------------------------------------------------
     def energy(self, u, v) -> dict:

@@ -484,6 +484,8 @@ class ExplicitStepper:
         self.ops, self.cfg, self.loading = ops, cfg, loading
         self.dt = cfg.solver.cfl * stable_dt(ops)
         self.chunk = max(1, int(round(self.record_dt / self.dt)))
+        # slip speed above which a base node counts as unstuck for the front tip (only recorded)
+        self.front_threshold = float(getattr(getattr(cfg, "fronts", None), "threshold", 1e-6))
         self.timing = {"step": 0.0}
         self.n_substeps = 0
 
@@ -510,6 +512,7 @@ class ExplicitStepper:
         mom0 = 0.0
         while t < t_end:
             slipped = np.zeros(nb, dtype=np.bool_)
+            t_switch = np.full(nb, np.nan)
             acc = np.zeros(9)
             acc[5] = -np.inf
             t_start = t
@@ -518,7 +521,7 @@ class ExplicitStepper:
                 self.chunk, t, dt, u, vh, ops.m, K.indptr, K.indices, K.data, C.indptr, C.indices, C.data,
                 ops.f_top, L.P_ext, L.preload_time, L.V, L.t_push, L.ramp_time,
                 ops.base_x, ops.base_z, ops.rod_x, ops.fixed_z_extra, law.fn, law.slip_speed, fr.mu_S, fr.mu_K, fr.v_c,
-                fr.contact == "unilateral", fb, N, state, slipped, acc)
+                fr.contact == "unilateral", fb, N, state, slipped, acc, self.front_threshold, t_switch)
             self.timing["step"] += time.perf_counter() - t0
             self.n_substeps += self.chunk
             if tensile >= 0:
@@ -532,7 +535,7 @@ class ExplicitStepper:
                             f_base=fb.copy(), N_base=N.copy(), v_base=vh[ops.base_x].copy(), state=state.copy(),
                             dW_rod=float(acc[0]), dW_top=float(acc[1]), dD_visc=float(acc[2]),
                             dD_fric=float(acc[3]), dD_num=0.0, momentum_x=mom,
-                            extra={"slipped_any": slipped, "all_slipped": bool(all_once),
+                            extra={"slipped_any": slipped, "all_slipped": bool(all_once), "t_switch": t_switch,
                                    "F_T_max": float(acc[5]), "U_at_max": float(acc[6]), "t_at_max": float(acc[7]),
                                    "force_residual": float(acc[8]) / span - (mom - mom0) / span,
                                    "max_slip_rate": float(vmax)})
