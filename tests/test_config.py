@@ -1,4 +1,4 @@
-"""Tests for frictionfem.config: schema, validation, overrides, files, round trip."""
+"""Tests for frictionfem.block.config (on frictionfem.schema): schema, validation, overrides, files, round trip."""
 
 from __future__ import annotations
 
@@ -526,7 +526,7 @@ def test_round_trip_through_file(tmp_path):
 _KNOWN_KEYS = sorted({k for cls in C.SECTIONS.values() for k in cls.keys()})
 _SECTION_NAMES = st.sampled_from([*C.SECTIONS, "bogus", "Friction", "solver2", "x"])
 _KEY_NAMES = st.sampled_from([*_KNOWN_KEYS, "bogus", "mu_k", "e", "dt", "L2"])
-_CHOICES = sorted({c for _, _, _, spec in C._specs() if spec.choices for c in spec.choices})
+_CHOICES = sorted({c for keys in C.SCHEMA.values() for spec in keys.values() if spec.options for c in spec.options})
 
 _scalars = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True),
@@ -680,3 +680,38 @@ def test_fronts_section():
     assert cfg.get("fronts.smoothing") == 0.5
     message = refused({"fronts": {"smoothing": 0.01}})
     assert message.startswith("fronts.smoothing = 0.01 is out of range; allowed: smoothing >= mesh.element_size")
+
+
+def test_a_law_registered_later_is_a_choice_of_block_and_oned(monkeypatch):
+    from frictionfem import friction
+    from frictionfem.oned.config import validate as validate_oned
+
+    monkeypatch.setitem(friction.REGISTRY, "newlaw", friction.REGISTRY["linear"])
+    assert validate({"friction": {"law": "newlaw"}}).friction.law == "newlaw"
+    assert validate_oned({"friction": {"law": "newlaw"}}).friction.law == "newlaw"
+    assert '"newlaw"' in describe()
+
+
+@pytest.mark.parametrize("module", ["frictionfem.oned.config", "frictionfem.asperity.config",
+                                    "frictionfem.granular.shear.config"])
+def test_every_model_config_shares_the_framework(module):
+    """The other models' configs are built by the same schema: frozen, hashable, picklable,
+    get/replace/round trip, unknown keys refused with a hint."""
+    import importlib
+
+    from frictionfem.schema import SchemaConfig
+
+    m = importlib.import_module(module)
+    cfg = m.validate({})
+    assert isinstance(cfg, SchemaConfig) and m.ConfigError is ConfigError
+    assert pickle.loads(pickle.dumps(cfg)) == cfg and hash(cfg) == hash(m.validate(cfg.to_dict()))
+    assert m.validate(tomllib.loads(cfg.to_toml())) == cfg
+    section, key = next((s, k) for s, keys in m.SCHEMA.items() for k, spec in keys.items() if spec.kind == "float"
+                        and spec.default is not None)
+    assert cfg.get(f"{section}.{key}") == getattr(getattr(cfg, section), key)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        setattr(getattr(cfg, section), key, 1.0)
+    with pytest.raises(ConfigError, match=rf"unknown key {section}\.{key}x"):
+        m.validate({section: {key + "x": 1.0}})
+    with pytest.raises(ConfigError, match=rf"{section}\.nope"):
+        cfg.replace(**{f"{section}.nope": 1})

@@ -1,7 +1,7 @@
 """Configuration of the Greenwood–Williamson (multi-asperity) model: a small validated schema.
 
 Sections (every key optional; unknown sections/keys and out-of-range values are refused with a
-:class:`frictionfem.config.ConfigError` naming ``section.key`` and the allowed range, before
+:class:`frictionfem.schema.ConfigError` naming ``section.key`` and the allowed range, before
 anything is computed)::
 
     [meta]        name, description
@@ -17,14 +17,16 @@ Dimensionless units: lengths in the summit radius scale, stresses in E*.
 
 from __future__ import annotations
 
-from ..schema import ConfigError
-from .. import schema as _schema
-from ..schema import B as _B, F as _F, I as _I, Key, S as _S, SchemaConfig, check_sections  # noqa: F401
+from ..schema import B as _B, ConfigError, F as _F, I as _I, Key, S as _S, Schema, SchemaConfig, compare
 
 __all__ = ["ConfigError", "GWConfig", "SCHEMA", "validate", "load_config", "apply_overrides", "describe"]
 
 
-SCHEMA: dict[str, dict[str, Key]] = {
+class GWConfig(SchemaConfig):
+    """A validated GW configuration: ``cfg.surface.sigma1`` etc.; ``cfg.to_toml()``."""
+
+
+KEYS: dict[str, dict[str, Key]] = {
     "meta": {"name": _S("", "short name of the run"), "description": _S("", "free text")},
     "surface": {
         "distribution": _S("gaussian", "summit-height density: gaussian (sigma = sqrt(sigma1^2+sigma2^2)) or "
@@ -70,43 +72,19 @@ SCHEMA: dict[str, dict[str, Key]] = {
 }
 
 
-class GWConfig(SchemaConfig):
-    """A validated GW configuration: ``cfg.surface.sigma1`` etc.; ``cfg.to_toml()``."""
+def _checks(out: dict[str, dict]) -> list[str]:
+    """Checks between keys."""
+    problems = compare(out, "sweep.h_max", ">", "sweep.h_min")
+    if out["montecarlo"]["enabled"] and out["surface"]["distribution"] != "gaussian":
+        problems.append("montecarlo.enabled = true is not allowed with surface.distribution = "
+                        "'exponential'; allowed: surface.distribution = 'gaussian'")
+    if out["radii"]["s_lnR"] > 0 and out["surface"]["distribution"] != "gaussian":
+        problems.append("radii.s_lnR > 0 is not allowed with surface.distribution = 'exponential'; "
+                        "allowed: radii.s_lnR = 0")
+    if out["radii"]["s_lnR"] > 0 and (out["junction"]["alpha"] != 1.0 or out["junction"]["beta"] != 1.5):
+        problems.append("radii.s_lnR > 0 needs Hertz exponents; allowed: junction.alpha = 1, junction.beta = 1.5")
+    return problems
 
 
-def validate(raw: dict) -> GWConfig:
-    """Validate ``{section: {key: value}}``; raises ConfigError listing every problem."""
-    out, problems = check_sections(raw, SCHEMA)
-    if not problems:
-        sw = out["sweep"]
-        if sw["h_max"] <= sw["h_min"]:
-            problems.append(f"sweep.h_max = {sw['h_max']!r} is out of range; allowed: h_max > sweep.h_min "
-                            f"({sw['h_min']!r})")
-        if out["montecarlo"]["enabled"] and out["surface"]["distribution"] != "gaussian":
-            problems.append("montecarlo.enabled = true is not allowed with surface.distribution = "
-                            "'exponential'; allowed: surface.distribution = 'gaussian'")
-        if out["radii"]["s_lnR"] > 0 and out["surface"]["distribution"] != "gaussian":
-            problems.append("radii.s_lnR > 0 is not allowed with surface.distribution = 'exponential'; "
-                            "allowed: radii.s_lnR = 0")
-        if out["radii"]["s_lnR"] > 0 and (out["junction"]["alpha"] != 1.0 or out["junction"]["beta"] != 1.5):
-            problems.append("radii.s_lnR > 0 needs Hertz exponents; allowed: junction.alpha = 1, junction.beta = 1.5")
-    if problems:
-        raise ConfigError.from_problems(problems)
-    return GWConfig(out)
-
-
-GWConfig.validator = staticmethod(validate)
-
-
-def apply_overrides(raw: dict, sets: list[str] | None) -> dict:
-    return _schema.apply_overrides(raw, sets, SCHEMA)
-
-
-def load_config(path, sets: list[str] | None = None) -> GWConfig:
-    """Read a TOML file, apply ``section.key=value`` overrides and validate."""
-    return _schema.load(path, sets, SCHEMA, validate)
-
-
-def describe() -> str:
-    """Markdown table of every key."""
-    return _schema.describe(SCHEMA)
+SCHEMA = Schema(KEYS, GWConfig, checks=_checks)
+validate, load_config, apply_overrides, describe = SCHEMA.api()

@@ -1,7 +1,7 @@
 """Configuration of the 1D effective sheet model: a small validated schema of its own.
 
 Sections (every key optional, defaults below; unknown sections/keys and out-of-range values
-are refused with a :class:`frictionfem.config.ConfigError` naming ``section.key`` and the
+are refused with a :class:`frictionfem.schema.ConfigError` naming ``section.key`` and the
 allowed range, before anything is computed)::
 
     [meta]      name, description, source
@@ -19,15 +19,17 @@ times in H*sqrt(rho/E), viscosities in H*sqrt(rho*E).
 
 from __future__ import annotations
 
-from ..schema import ConfigError  # shared error type
-from .. import schema as _schema
-from ..schema import B, F, I, Key, S, SchemaConfig, check_sections  # noqa: F401
-from ..friction import LAWS
+from ..friction import REGISTRY, laws_doc
+from ..schema import B, ConfigError, F, I, Key, S, Schema, SchemaConfig, plain
 
-__all__ = ["ConfigError", "OnedConfig", "SCHEMA", "validate", "load_config", "describe"]
+__all__ = ["ConfigError", "OnedConfig", "SCHEMA", "validate", "load_config", "apply_overrides", "describe"]
 
 
-SCHEMA: dict[str, dict[str, Key]] = {
+class OnedConfig(SchemaConfig):
+    """A validated 1D configuration: ``cfg.loading.P_ext`` etc.; ``cfg.to_toml()``."""
+
+
+KEYS: dict[str, dict[str, Key]] = {
     "meta": {"name": S("", "short name of the run"), "description": S("", "free text"),
              "source": S("", "where the parameters come from")},
     "geometry": {
@@ -45,7 +47,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
                           ("deviatoric", "full")),
     },
     "friction": {
-        "law": S("hyperbolic", "local friction law (frictionfem.friction)", LAWS),
+        "law": S("hyperbolic", "local friction law (frictionfem.friction): " + plain(laws_doc()), REGISTRY),
         "mu_S": F(0.38, "static friction coefficient", 0.0, 10.0, lo_open=True),
         "mu_K": F(0.1, "kinetic friction coefficient", 0.0, 10.0),
         "v_c": F(4.81e-4, "velocity scale of the weakening", 0.0, None, lo_open=True),
@@ -95,46 +97,25 @@ SCHEMA: dict[str, dict[str, Key]] = {
 }
 
 
-class OnedConfig(SchemaConfig):
-    """A validated 1D configuration: ``cfg.loading.P_ext`` etc.; ``cfg.to_toml()``."""
+def _checks(out: dict[str, dict]) -> list[str]:
+    """Checks between keys."""
+    problems = []
+    g, fr, so = out["geometry"], out["friction"], out["solver"]
+    if g["h"] > g["H"]:
+        problems.append(f"geometry.h = {g['h']!r} is out of range; allowed: 0 <= h <= geometry.H ({g['H']!r})")
+    if fr["mu_K"] > fr["mu_S"]:
+        problems.append(f"friction.mu_K = {fr['mu_K']!r} is out of range; allowed: 0 <= mu_K <= friction.mu_S "
+                        f"({fr['mu_S']!r})")
+    if so["dt_min"] >= so["dt_max"]:
+        problems.append(f"solver.dt_min = {so['dt_min']!r} is out of range; allowed: 0 < dt_min < solver.dt_max")
+    if out["oned"]["pressure_profile"] == "moment":
+        # p(0) = P (1 - 6 F_T h /(P L^2)) must stay > 0 up to F_T = mu_S F_N
+        m = 6.0 * fr["mu_S"] * g["h"] / g["L"]
+        if m >= 1.0:
+            problems.append(f"oned.pressure_profile = 'moment' would make p(0) tensile before F_T reaches "
+                            f"mu_S F_N (6 mu_S h / L = {m:.3g}); allowed: geometry.h < L/(6 mu_S)")
+    return problems
 
 
-def validate(raw: dict) -> OnedConfig:
-    """Validate ``{section: {key: value}}``; raises ConfigError listing every problem."""
-    out, problems = check_sections(raw, SCHEMA)
-    if not problems:  # cross-field checks
-        g, fr, so, ld = out["geometry"], out["friction"], out["solver"], out["loading"]
-        if g["h"] > g["H"]:
-            problems.append(f"geometry.h = {g['h']!r} is out of range; allowed: 0 <= h <= geometry.H ({g['H']!r})")
-        if fr["mu_K"] > fr["mu_S"]:
-            problems.append(f"friction.mu_K = {fr['mu_K']!r} is out of range; allowed: 0 <= mu_K <= friction.mu_S "
-                            f"({fr['mu_S']!r})")
-        if so["dt_min"] >= so["dt_max"]:
-            problems.append(f"solver.dt_min = {so['dt_min']!r} is out of range; allowed: 0 < dt_min < solver.dt_max")
-        if out["oned"]["pressure_profile"] == "moment":
-            # p(0) = P (1 - 6 F_T h /(P L^2)) must stay > 0 up to F_T = mu_S F_N
-            m = 6.0 * fr["mu_S"] * g["h"] / g["L"]
-            if m >= 1.0:
-                problems.append(f"oned.pressure_profile = 'moment' would make p(0) tensile before F_T reaches "
-                                f"mu_S F_N (6 mu_S h / L = {m:.3g}); allowed: geometry.h < L/(6 mu_S)")
-        _ = ld
-    if problems:
-        raise ConfigError.from_problems(problems)
-    return OnedConfig(out)
-
-
-OnedConfig.validator = staticmethod(validate)
-
-
-def apply_overrides(raw: dict, sets: list[str] | None) -> dict:
-    return _schema.apply_overrides(raw, sets, SCHEMA)
-
-
-def load_config(path, sets: list[str] | None = None) -> OnedConfig:
-    """Read a TOML file, apply ``section.key=value`` overrides and validate."""
-    return _schema.load(path, sets, SCHEMA, validate)
-
-
-def describe() -> str:
-    """Markdown table of every key."""
-    return _schema.describe(SCHEMA)
+SCHEMA = Schema(KEYS, OnedConfig, checks=_checks)
+validate, load_config, apply_overrides, describe = SCHEMA.api()

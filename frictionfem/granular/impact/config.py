@@ -1,7 +1,7 @@
 """Configuration of ``frictionfem impact`` (binary impacts of two grains): a validated schema.
 
 Sections (every key optional; unknown sections/keys and out-of-range values are refused with a
-:class:`frictionfem.config.ConfigError` naming ``section.key`` and the allowed range, before
+:class:`frictionfem.schema.ConfigError` naming ``section.key`` and the allowed range, before
 anything is computed)::
 
     [meta]         name, description, source
@@ -20,15 +20,17 @@ from __future__ import annotations
 
 import math
 
-from ... import schema as _schema
-from ...schema import ConfigError
-from ...schema import B, F, I, Key, S, SchemaConfig, check_sections  # noqa: F401
+from ...schema import B, ConfigError, F, I, Key, S, Schema, SchemaConfig, compare
 from .. import forces as _f
 
-__all__ = ["ConfigError", "ImpactConfig", "SCHEMA", "validate", "load_config", "describe", "laws_from_config",
-           "grains_from_config"]
+__all__ = ["ConfigError", "ImpactConfig", "SCHEMA", "validate", "load_config", "apply_overrides", "describe",
+           "laws_from_config", "grains_from_config"]
 
-SCHEMA: dict[str, dict[str, Key]] = {
+class ImpactConfig(SchemaConfig):
+    """A validated impact configuration: ``cfg.normal.law`` etc.; ``cfg.to_toml()``."""
+
+
+KEYS: dict[str, dict[str, Key]] = {
     "meta": {"name": S("", "short name of the run"), "description": S("", "free text"),
              "source": S("", "where the parameters come from")},
     "grains": {
@@ -89,10 +91,6 @@ SCHEMA: dict[str, dict[str, Key]] = {
 }
 
 
-class ImpactConfig(SchemaConfig):
-    """A validated impact configuration: ``cfg.normal.law`` etc.; ``cfg.to_toml()``."""
-
-
 def _linear_stiffness(nrm: dict, m_eff: float):
     """(k_n, gamma_n) of the linear spring, or a problem string."""
     pair_e = (nrm["e_n"], nrm["t_n"])
@@ -119,7 +117,7 @@ def grains_from_config(cfg):
 
 def laws_from_config(cfg):
     """(NormalLaw, TangentialLaw) of a validated configuration."""
-    raw = {s: dict(getattr(cfg, s).__dict__) for s in ("normal", "tangential", "grains")}
+    raw = {s: getattr(cfg, s).to_dict() for s in ("normal", "tangential", "grains")}
     normal, tangential, problems = _build_laws(raw)
     if problems:
         raise ConfigError.from_problems(problems)
@@ -178,42 +176,23 @@ def _build_laws(out: dict):
     return normal, tangential, problems
 
 
-def validate(raw: dict) -> ImpactConfig:
-    """Validate ``{section: {key: value}}``; raises ConfigError listing every problem."""
-    out, problems = check_sections(raw, SCHEMA)
-    if not problems:
-        im = out["impact"]
-        if im["v_max"] <= im["v_min"]:
-            problems.append(f"impact.v_max = {im['v_max']!r} is out of range; allowed: v_max > impact.v_min "
-                            f"({im['v_min']!r})")
-        normal, tangential, p2 = _build_laws(out)
-        problems += p2
-        dt = out["integration"]["dt"]
-        if not problems and dt is not None:
-            from .model import Grains, contact_time_estimate
-            g = Grains(out["grains"]["radius"], out["grains"]["mass"], out["grains"]["inertia"])
-            tn = min(contact_time_estimate(normal, g.m_eff, im["v_max"]),
-                     contact_time_estimate(normal, g.m_eff, im["v_rel"]))
-            if dt > tn / 10:
-                problems.append(f"integration.dt = {dt!r} is out of range; allowed: dt <= t_n/10 = {tn / 10:.4g} s "
-                                f"(t_n = {tn:.4g} s at the fastest impact)")
-    if problems:
-        raise ConfigError.from_problems(problems)
-    return ImpactConfig(out)
+def _checks(out: dict[str, dict]) -> list[str]:
+    """Checks between keys: the sweep's range, the force laws, the time step."""
+    im = out["impact"]
+    problems = compare(out, "impact.v_max", ">", "impact.v_min")
+    normal, tangential, p2 = _build_laws(out)
+    problems += p2
+    dt = out["integration"]["dt"]
+    if not problems and dt is not None:
+        from .model import Grains, contact_time_estimate
+        g = Grains(out["grains"]["radius"], out["grains"]["mass"], out["grains"]["inertia"])
+        tn = min(contact_time_estimate(normal, g.m_eff, im["v_max"]),
+                 contact_time_estimate(normal, g.m_eff, im["v_rel"]))
+        if dt > tn / 10:
+            problems.append(f"integration.dt = {dt!r} is out of range; allowed: dt <= t_n/10 = {tn / 10:.4g} s "
+                            f"(t_n = {tn:.4g} s at the fastest impact)")
+    return problems
 
 
-ImpactConfig.validator = staticmethod(validate)
-
-
-def apply_overrides(raw: dict, sets: list[str] | None) -> dict:
-    return _schema.apply_overrides(raw, sets, SCHEMA)
-
-
-def load_config(path, sets: list[str] | None = None) -> ImpactConfig:
-    """Read a TOML file, apply ``section.key=value`` overrides and validate."""
-    return _schema.load(path, sets, SCHEMA, validate)
-
-
-def describe() -> str:
-    """Markdown table of every key."""
-    return _schema.describe(SCHEMA)
+SCHEMA = Schema(KEYS, ImpactConfig, checks=_checks)
+validate, load_config, apply_overrides, describe = SCHEMA.api()

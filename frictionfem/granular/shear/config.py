@@ -1,7 +1,7 @@
 """Configuration of ``frictionfem shear`` (stick-slip of a sheared 2D granular layer): a validated schema.
 
 Sections (every key optional; unknown sections/keys and out-of-range values are refused with a
-:class:`frictionfem.config.ConfigError` naming ``section.key`` and the allowed range, before anything
+:class:`frictionfem.schema.ConfigError` naming ``section.key`` and the allowed range, before anything
 is computed)::
 
     [meta]     name, description
@@ -21,15 +21,17 @@ talk's values onto them).
 
 from __future__ import annotations
 
-from ... import schema as _schema
-from ...schema import ConfigError
-from ...schema import B, F, I, Key, S, SchemaConfig, check_sections  # noqa: F401
+from ...schema import B, ConfigError, F, I, Key, S, Schema, SchemaConfig, compare
 from . import model as _sh
 
 __all__ = ["ConfigError", "ShearConfig", "SCHEMA", "validate", "load_config", "apply_overrides", "describe",
            "laws_from_config"]
 
-SCHEMA: dict[str, dict[str, Key]] = {
+class ShearConfig(SchemaConfig):
+    """A validated shear configuration: ``cfg.plate.k`` etc.; ``cfg.to_toml()``."""
+
+
+KEYS: dict[str, dict[str, Key]] = {
     "meta": {"name": S("", "short name of the run"), "description": S("", "free text")},
     "grains": {
         "n": I(220, "number of free grains", 1, 10 ** 6),
@@ -108,38 +110,30 @@ SCHEMA: dict[str, dict[str, Key]] = {
 }
 
 
-class ShearConfig(SchemaConfig):
-    """A validated shear configuration: ``cfg.plate.k`` etc.; ``cfg.to_toml()``."""
+def _checks(out: dict[str, dict]) -> list[str]:
+    """Checks between keys."""
+    problems = []
+    g, c = out["grains"], out["cell"]
+    if g["distribution"] != "monodisperse" and not g["d_max"] > g["d_min"]:
+        problems.append(f"grains.d_max = {g['d_max']!r} is out of range; allowed: d_max > grains.d_min "
+                        f"({g['d_min']!r}) for a {g['distribution']} distribution")
+    dmax = g["d"] if g["distribution"] == "monodisperse" else g["d_max"]
+    if c["Lx"] < 3 * max(dmax, c["wall_diameter"]):
+        problems.append(f"cell.Lx = {c['Lx']!r} is out of range; allowed: Lx >= 3 * max(largest diameter, "
+                        f"cell.wall_diameter) = {3 * max(dmax, c['wall_diameter']):g}")
+    problems += compare(out, "run.t_transient", "<", "run.t_shear")
+    ct = out["contact"]
+    if ct["tangential"] == "coulomb_viscous" and ct["gamma_s"] <= 0:
+        problems.append(f"contact.gamma_s = {ct['gamma_s']!r} is out of range for contact.tangential = "
+                        "'coulomb_viscous'; allowed: gamma_s > 0")
+    if ct["tangential"] != "none" and ct["mu"] <= 0:
+        problems.append(f"contact.mu = {ct['mu']!r} is out of range for contact.tangential = "
+                        f"{ct['tangential']!r}; allowed: mu > 0")
+    return problems
 
 
-def validate(raw: dict) -> ShearConfig:
-    """Validate ``{section: {key: value}}``; raises ConfigError listing every problem."""
-    out, problems = check_sections(raw, SCHEMA)
-    if not problems:
-        g, c, r = out["grains"], out["cell"], out["run"]
-        if g["distribution"] != "monodisperse" and not g["d_max"] > g["d_min"]:
-            problems.append(f"grains.d_max = {g['d_max']!r} is out of range; allowed: d_max > grains.d_min "
-                            f"({g['d_min']!r}) for a {g['distribution']} distribution")
-        dmax = g["d"] if g["distribution"] == "monodisperse" else g["d_max"]
-        if c["Lx"] < 3 * max(dmax, c["wall_diameter"]):
-            problems.append(f"cell.Lx = {c['Lx']!r} is out of range; allowed: Lx >= 3 * max(largest diameter, "
-                            f"cell.wall_diameter) = {3 * max(dmax, c['wall_diameter']):g}")
-        if r["t_transient"] >= r["t_shear"]:
-            problems.append(f"run.t_transient = {r['t_transient']!r} is out of range; allowed: t_transient < "
-                            f"run.t_shear ({r['t_shear']!r})")
-        ct = out["contact"]
-        if ct["tangential"] == "coulomb_viscous" and ct["gamma_s"] <= 0:
-            problems.append(f"contact.gamma_s = {ct['gamma_s']!r} is out of range for contact.tangential = "
-                            "'coulomb_viscous'; allowed: gamma_s > 0")
-        if ct["tangential"] != "none" and ct["mu"] <= 0:
-            problems.append(f"contact.mu = {ct['mu']!r} is out of range for contact.tangential = "
-                            f"{ct['tangential']!r}; allowed: mu > 0")
-    if problems:
-        raise ConfigError.from_problems(problems)
-    return ShearConfig(out)
-
-
-ShearConfig.validator = staticmethod(validate)
+SCHEMA = Schema(KEYS, ShearConfig, checks=_checks)
+validate, load_config, apply_overrides, describe = SCHEMA.api()
 
 
 def laws_from_config(cfg) -> "_sh.Laws":
@@ -147,17 +141,3 @@ def laws_from_config(cfg) -> "_sh.Laws":
     return _sh.make_laws(normal=c.normal, k_n=c.k_n, e_n=c.e_n, damping=c.damping, tangential=c.tangential,
                          mu=c.mu, ks_over_kn=c.ks_over_kn, gamma_s=c.gamma_s, no_attraction=c.no_attraction,
                          cap_spring=c.cap_spring)
-
-
-def apply_overrides(raw: dict, sets: list[str] | None) -> dict:
-    return _schema.apply_overrides(raw, sets, SCHEMA)
-
-
-def load_config(path, sets: list[str] | None = None) -> ShearConfig:
-    """Read a TOML file, apply ``section.key=value`` overrides and validate."""
-    return _schema.load(path, sets, SCHEMA, validate)
-
-
-def describe() -> str:
-    """Markdown table of every key."""
-    return _schema.describe(SCHEMA)
