@@ -34,6 +34,12 @@ QUICK = {"base": str(ROOT / "models" / "oned_otsuki2013.toml"), "kind": "oned",
          "grid": {"loading.P_ext": [0.005, 0.0074, 0.011, 0.016, 0.024, 0.035, 0.052, 0.077]}}
 
 
+def fit_line(g: dict, name: str = "a") -> str:
+    """The exponent of a fitted group (frictionfem.fit) with its CI, R2 and range, on one line."""
+    return (f"{name} = {g['a']:.3f} 95% CI [{g['a_ci'][0]:.3f}, {g['a_ci'][1]:.3f}], R2 = {g['r2']:.3f}, "
+            f"range {g['range']}")
+
+
 def plot_curve(rows, y, path: Path, title: str):
     import matplotlib
     matplotlib.use("Agg")
@@ -99,11 +105,7 @@ def main(argv=None):
                       by="L" if len({r["L"] for r in res.rows}) > 1 else None)
     plot_slopes(fit, a.out / "local_slope.png")
     for g in fit["groups"]:
-        if g.get("status") == "ok":
-            print(f"L={g['group']}: a = {g['a']:.3f} 95% CI [{g['a_ci'][0]:.3f}, {g['a_ci'][1]:.3f}], "
-                  f"R2 = {g['r2']:.3f}, range {g['range']}")
-        else:
-            print(f"L={g['group']}: no fit ({g.get('error')})")
+        print(f"L={g['group']}: " + (fit_line(g) if g.get("status") == "ok" else f"no fit ({g.get('error')})"))
     print(f"wrote {a.out}: results.csv, mu_M_vs_FN.png, fit.json, fit.png, local_slope.png")
 
 

@@ -23,9 +23,11 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(1, str(ROOT / "studies"))
 
 from frictionfem.fit import fit_results  # noqa: E402
 from frictionfem.sweep import run_sweep, sweep_from_dict  # noqa: E402
+from load_sweep import fit_line  # noqa: E402
 
 
 def sweep_def(quick: bool, P: float) -> dict:
@@ -81,11 +83,7 @@ def main(argv=None):
     ell = "ell_c_theory" if a.quick else "ell_c_two_line"
     fit = fit_results(a.out / "results.csv", out=a.out, x="L", y=y, y0="mu_K", ell=ell)
     g = fit["groups"][0]
-    if g.get("status") == "ok":
-        print(f"size exponent b = {g['a']:.3f} 95% CI [{g['a_ci'][0]:.3f}, {g['a_ci'][1]:.3f}], R2 = {g['r2']:.3f}, "
-              f"range {g['range']}")
-    else:
-        print(f"no size fit: {g.get('error')}")
+    print("size exponent " + fit_line(g, "b") if g.get("status") == "ok" else f"no size fit: {g.get('error')}")
     print(f"wrote {a.out}: results.csv, mu_M_vs_L.png, fit.json, fit.png")
 
 

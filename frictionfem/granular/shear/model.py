@@ -71,6 +71,22 @@ def _min_image(dx, Lx):
 
 
 @njit(cache=True)
+def _pair_geometry(x, y, r, i, j, Lx):
+    """(dx, dy, d², r_i + r_j): the separation from grain i to grain j (minimum image in x), its square
+    length and the contact distance."""
+    dx = _min_image(x[j] - x[i], Lx)
+    dy = y[j] - y[i]
+    return dx, dy, dx * dx + dy * dy, r[i] + r[j]
+
+
+@njit(cache=True)
+def _unit_normal(dx, dy, d2):
+    """(d, n_x, n_y): the distance and the unit normal from i to j of a separation (dx, dy), d² = d2."""
+    d = math.sqrt(d2)
+    return d, dx / d, dy / d
+
+
+@njit(cache=True)
 def _kind(i, n_free, n_wall_end):
     if i < n_free:
         return 0
@@ -297,18 +313,13 @@ def advance(nsteps, step0, dt, sample_every, x, y, vx, vy, w, ax, ay, aw, r, inv
         for i in range(N):
             for p in range(start[i], start[i + 1]):
                 j = nbr[p]
-                dx = _min_image(x[j] - x[i], Lx)
-                dy = y[j] - y[i]
-                rs = r[i] + r[j]
-                d2 = dx * dx + dy * dy
+                dx, dy, d2, rs = _pair_geometry(x, y, r, i, j, Lx)
                 if d2 >= rs * rs:
                     if hist[p, 0] != 0.0 or hist[p, 1] != 0.0:
                         for h in range(N_HISTORY):
                             hist[p, h] = 0.0          # the contact opened: its history ends
                     continue
-                d = math.sqrt(d2)
-                nx = dx / d
-                ny = dy / d
+                d, nx, ny = _unit_normal(dx, dy, d2)
                 xi = rs - d
                 ncontact += 1
                 ov = xi / (2.0 * min(r[i], r[j]))
@@ -401,15 +412,10 @@ def _initial_forces(x, y, vx, vy, w, ax, ay, aw, r, inv_m, inv_I, n_free, n_bott
     for i in range(N):
         for p in range(start[i], start[i + 1]):
             j = nbr[p]
-            dx = _min_image(x[j] - x[i], Lx)
-            dy = y[j] - y[i]
-            rs = r[i] + r[j]
-            d2 = dx * dx + dy * dy
+            dx, dy, d2, rs = _pair_geometry(x, y, r, i, j, Lx)
             if d2 >= rs * rs:
                 continue
-            d = math.sqrt(d2)
-            nx = dx / d
-            ny = dy / d
+            d, nx, ny = _unit_normal(dx, dy, d2)
             _pair_law(pl, gcoef, ncode == 0, 1.0 / (inv_m[i] + inv_m[j]), r[i], r[j])
             rvx = vx[j] - vx[i]
             rvy = vy[j] - vy[i]
