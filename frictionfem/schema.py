@@ -444,7 +444,8 @@ class Schema(dict):
                 namespace={"SECTION": s, "_check": None if check is None else staticmethod(check),
                            "__doc__": _section_doc(s, keys)})
             cls.__module__ = config.__module__
-            if getattr(module, name, cls) is not cls:
+            existing = getattr(module, name, None)  # a section class of an earlier import may be replaced
+            if existing is not None and not (isinstance(existing, type) and issubclass(existing, Section)):
                 raise RuntimeError(f"{config.__module__}.{name} exists already: cannot name the section [{s}]")
             setattr(module, name, cls)
             classes[s] = cls
