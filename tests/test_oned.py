@@ -112,6 +112,50 @@ def test_mu_M_above_linear_relation_when_unstable():
     assert s["mu_M_first"] < cfg.friction.mu_S
 
 
+# --------------------------------------------------------------------------- compiled loop
+def _same_run(cfg):
+    a = simulate(cfg, engine="numba").summary
+    b = simulate(cfg, engine="python").summary
+    assert a["n_steps"] == b["n_steps"] and a["rejected_steps"] == b["rejected_steps"]
+    assert len(a["mu_M"]) == len(b["mu_M"]) >= 2
+    assert np.max(np.abs(np.subtract(a["mu_M"], b["mu_M"]))) <= 1e-10, (a["mu_M"], b["mu_M"])
+    for k in ("ell_c", "t_at_mu_M"):
+        assert np.allclose(a[k], b[k], rtol=1e-10, atol=0, equal_nan=True), k
+    assert len(a["precursors"]) == len(b["precursors"]) and a["stop_reason"] == b["stop_reason"]
+    return a
+
+
+@pytest.mark.parametrize("P", [0.004, 0.012, 0.036])
+def test_compiled_loop_matches_python_loop(P):
+    """The compiled time loop (frictionfem.oned.kernel) against the original Python loop
+    (model._simulate_python), the same algorithm written twice: μ_M of every cycle to 1e-10 at
+    three loads across the crossover from the μ_S plateau (P = 0.004: ℓ_c ≈ L) to pulse trains
+    and fast fronts (P = 0.036: ℓ_c ≈ L/3).  Past ℓ_c the creeping zone is linearly unstable and
+    amplifies round-off (a last-bit change in one product moves μ_M by ~1e-8 here), so this passes
+    only because the kernel repeats the loop's arithmetic operation for operation (the tridiagonal
+    solve is LAPACK's dgtsv, written out)."""
+    cfg = _cfg(geometry__L=4.0, loading__P_ext=P, loading__n_slip_events=2, loading__V=1e-4,
+               loading__ramp_time=5.0, oned__n_nodes=61, output__interface_every=100)
+    _same_run(cfg)
+
+
+@pytest.mark.parametrize("opts", [dict(oned__pressure_profile="moment"),
+                                  dict(oned__kick=0.05, oned__initial_stress="kinetic", friction__law="exponential")])
+def test_compiled_loop_matches_python_loop_options(opts):
+    """The same for the moment profile (p updated from F_T every step) and for kicked runs (the
+    random kicks are applied by Python between kernel calls) with another law."""
+    cfg = _cfg(geometry__L=4.0, loading__P_ext=0.012, loading__n_slip_events=2, loading__V=1e-4,
+               loading__ramp_time=5.0, oned__n_nodes=61, output__interface_every=100, **opts)
+    a = _same_run(cfg)
+    if "oned__kick" in opts:
+        assert len(a["kicks"]) > 10
+
+
+def test_unknown_engine_refused():
+    with pytest.raises(ValueError, match="engine"):
+        simulate(_cfg(), engine="fortran")
+
+
 # --------------------------------------------------------------------------- config and CLI
 @pytest.mark.parametrize("raw,key", [
     ({"loading": {"P_ext": -1.0}}, "loading.P_ext"),

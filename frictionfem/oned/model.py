@@ -31,7 +31,7 @@ from ..friction import dmu, local_slip_speed, mu
 from ..result import Result
 from .theory import sheet_modulus, sheet_viscosity
 
-__all__ = ["simulate", "Result", "Sheet", "rod_displacement"]
+__all__ = ["simulate", "Result", "Sheet", "rod_displacement", "ENGINES"]
 
 
 class TensileContact(RuntimeError):
@@ -109,6 +109,7 @@ class Sheet:
         self.k0 = K[1:, 0]
         self.c0 = C[1:, 0]
         self.muu = mass[1:]
+        self.Kband, self.Cband = _bands(self)      # Kuu, Cuu in band storage (the stiffness product of a step)
 
     def pressure(self, F_T: float) -> np.ndarray:
         cfg = self.cfg
@@ -229,10 +230,43 @@ class _Cycle:
     ell_hist: list = field(default_factory=list)
 
 
-def simulate(cfg, progress: bool = False) -> Result:
+ENGINES = ("numba", "python")
+
+
+def simulate(cfg, progress: bool = False, engine: str = "numba") -> Result:
     """Run the 1D sheet described by a validated :class:`frictionfem.oned.config.OnedConfig`.
 
+    ``engine``: ``"numba"`` (default) runs the compiled time loop of :mod:`frictionfem.oned.kernel`;
+    ``"python"`` the original Python loop (:func:`_simulate_python`, kept as the reference the
+    compiled one is tested and benchmarked against).  Both give the same result to round-off.
     ``progress`` is accepted for symmetry with the block's simulate (no bar: runs take seconds)."""
+    if engine == "numba":
+        return _simulate_compiled(cfg)
+    if engine == "python":
+        return _simulate_python(cfg)
+    raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
+
+
+def _initial_state(cfg, sh):
+    """Initial displacement (the kinetic pre-stress), pressure and first step: shared by both engines."""
+    ld, so = cfg.loading, cfg.solver
+    mK = cfg.friction.mu_K
+    n = sh.nd - 1
+    u = np.zeros(n)
+    p = sh.pressure(0.0)
+    kinetic = cfg.oned.initial_stress == "kinetic"
+    if kinetic:
+        p = sh.pressure(mK * (ld.P_ext * sh.L))
+        f_res = np.zeros(n)
+        f_res[sh.fr] = -mK * p[sh.fr_node] * sh.w[sh.fr_node]
+        u = np.linalg.solve(sh.Kuu, f_res)
+    dt_event = so.dt_event_cfl * sh.dx / math.sqrt(sh.E1 / cfg.material.rho)
+    dt = min(so.dt_max, 0.1 * max(ld.ramp_time, 1.0), dt_event * 4)
+    return u, p, kinetic, dt_event, dt
+
+
+def _simulate_python(cfg) -> Result:
+    """The original time loop in Python (reference of the compiled one, :mod:`frictionfem.oned.kernel`)."""
     wall0 = time.perf_counter()
     sh = Sheet(cfg)
     fr_, ld, so = cfg.friction, cfg.loading, cfg.solver
@@ -242,22 +276,13 @@ def simulate(cfg, progress: bool = False) -> Result:
     x = sh.x
     nfr = sh.fr.size
     n = sh.nd - 1
-    u = np.zeros(n)
     v = np.zeros(n)
     u0 = v0 = 0.0
     stick = np.ones(nfr, bool)
     sign = np.ones(nfr)
     F_T = 0.0
-    p = sh.pressure(0.0)
-    kinetic = cfg.oned.initial_stress == "kinetic"
-    if kinetic:
-        p = sh.pressure(mK * F_N)
-        f_res = np.zeros(n)
-        f_res[sh.fr] = -mK * p[sh.fr_node] * sh.w[sh.fr_node]
-        u = np.linalg.solve(sh.Kuu, f_res)
+    u, p, kinetic, dt_event, dt = _initial_state(cfg, sh)
     fast_rate = min(vc, 10.0 * ld.V)
-    dt_event = so.dt_event_cfl * sh.dx / math.sqrt(sh.E1 / cfg.material.rho)
-    dt = min(so.dt_max, 0.1 * max(ld.ramp_time, 1.0), dt_event * 4)
     t = 0.0
     ab_cache: dict = {}
     hist = {k: [] for k in ("step", "t", "dt", "U", "F_T", "F_N", "ratio", "ell", "ell_inst", "n_stuck",
@@ -302,7 +327,7 @@ def simulate(cfg, progress: bool = False) -> Result:
             if len(ab_cache) > 64:
                 ab_cache.clear()
             ab = ab_cache[key] = sh.banded(dt)
-        r = sh.muu * v / dt - sh.Kuu @ u - sh.k0 * U1 - sh.c0 * v01
+        r = sh.muu * v / dt - _matvec_banded(sh.Kband, sh.bw, u) - sh.k0 * U1 - sh.c0 * v01
         Nf = p[sh.fr_node] * sh.w[sh.fr_node]
         try:
             v1, f1, st1, sg1 = _solve_step(sh, ab, r, Nf, law, mS, mK, vc, stick.copy(), sign.copy(), v,
@@ -420,6 +445,15 @@ def simulate(cfg, progress: bool = False) -> Result:
         if fast or in_event:
             dt_new = min(dt_new, dt_event)
         dt = float(min(max(dt_new, so.dt_min), so.dt_max))
+    return _finish(cfg, sh, cycles, events, precursors, onsets, kicks, hist, iface, n_steps, n_rej, stop_reason,
+                   t, u0, wall0)
+
+
+def _finish(cfg, sh, cycles, events, precursors, onsets, kicks, hist, iface, n_steps, n_rej, stop_reason, t, u0,
+            wall0) -> Result:
+    """Summary, history and interface arrays of a run (shared by both engines)."""
+    L, x = sh.L, sh.x
+    F_N = cfg.loading.P_ext * L
     done = [c for c in cycles if not (math.isnan(c.event_end_t) and math.isnan(c.event_start_t))]
     mu_M = [c.peak_ratio for c in done]
     ell_c = [c.ell_qs for c in done]
@@ -451,6 +485,132 @@ def simulate(cfg, progress: bool = False) -> Result:
     interface = {k: np.asarray(vv) for k, vv in iface.items()}
     interface["x"] = x.copy()
     return Result(config=cfg, summary=summary, history=history, interface=interface)
+
+
+def _bands(sh):
+    """Kuu and Cuu of a Sheet in LAPACK band storage (2bw+1, n): ab[bw + i − j, j] = A[i, j]."""
+    bw = sh.bw
+    n = sh.nd - 1
+    out = []
+    for A in (sh.Kuu, sh.Cuu):
+        ab = np.zeros((2 * bw + 1, n))
+        for d in range(-bw, bw + 1):
+            diag = np.diagonal(A, d)
+            if d >= 0:
+                ab[bw - d, d:] = diag
+            else:
+                ab[bw - d, :n + d] = diag
+        out.append(ab)
+    return out
+
+
+def _grow(a, axis=-1):
+    """``a`` with its capacity along ``axis`` doubled (new entries zero)."""
+    shape = list(a.shape)
+    shape[axis] = max(shape[axis], 16)
+    return np.concatenate([a, np.zeros(shape, a.dtype)], axis=axis)
+
+
+def _simulate_compiled(cfg) -> Result:
+    """The time loop of :func:`_simulate_python`, run by the compiled kernel (:func:`kernel.run`)."""
+    from .. import friction
+    from . import kernel as K_
+
+    wall0 = time.perf_counter()
+    sh = Sheet(cfg)
+    fr_, ld, so, o = cfg.friction, cfg.loading, cfg.solver, cfg.oned
+    law = friction.get_law(fr_.law)
+    mS, mK, vc = fr_.mu_S, fr_.mu_K, fr_.v_c
+    L, P = sh.L, ld.P_ext
+    F_N = P * L
+    x = sh.x
+    nfr = sh.fr.size
+    n = sh.nd - 1
+    N = sh.N
+    u, p, kinetic, dt_event, dt = _initial_state(cfg, sh)
+    v = np.zeros(n)
+    stick = np.ones(nfr, bool)
+    sign = np.ones(nfr)
+    slipped = np.zeros(N, bool)
+    Kb, Cb = sh.Kband, sh.Cband
+    k0, c0 = np.ascontiguousarray(sh.k0), np.ascontiguousarray(sh.c0)
+    K0row = np.ascontiguousarray(sh.K[0, :sh.bw + 1])
+    C0row = np.ascontiguousarray(sh.C[0, :sh.bw + 1])
+    prm = np.array([mS, mK, vc, ld.V, ld.ramp_time, F_N, L, P, cfg.geometry.h, so.dt_min, so.dt_max, dt_event,
+                    so.rtol, ld.U_max, min(vc, 10.0 * ld.V), 2.0 * sh.dx, o.kick, L ** 3], float)
+    iprm = np.array([sh.bw, int(sh.lag), int(kinetic), int(o.pressure_profile == "moment"), so.max_iter,
+                     so.max_steps, ld.n_slip_events, cfg.output.interface_every], np.int64)
+    fst = np.zeros(K_.N_FSTATE)
+    fst[K_.DT_] = dt
+    fst[K_.NEXTKICK_] = o.kick_interval
+    ist = np.zeros(K_.N_ISTATE, np.int64)
+    ist[K_.NCYC_] = 1
+    cyc = np.full((ld.n_slip_events + 2, 8), math.nan)
+    cyc[0, :3] = (0.0, 0.0, -math.inf)
+    ev = np.full((ld.n_slip_events + 1, 5), math.nan)
+    prec = np.zeros((64, 5))
+    ons = np.zeros((64, 5))
+    hcap = int(min(so.max_steps, 1 << 14))
+    hist = np.zeros((K_.N_HIST, hcap))
+    icap = int(min(so.max_steps // cfg.output.interface_every + 16, 1 << 10))
+    if_t = np.zeros(icap)
+    if_a = [np.zeros((icap, N)) for _ in range(4)]
+    if_stuck = np.zeros((icap, N), bool)
+    rng = np.random.default_rng(o.seed)
+    kicks: list = []
+    while True:
+        code = K_.run(law.fn, law.slip_speed, prm, iprm, Kb, Cb, sh.muu, k0, c0, K0row, C0row, float(sh.mass[0]),
+                      sh.fr, sh.fr_node, sh.ifr, x, sh.w, p, u, v, stick, sign, slipped, fst, ist, cyc, ev, prec, ons,
+                      hist, if_t, *if_a, if_stuck)
+        if code == K_.DONE:
+            break
+        if code == K_.TENSILE:
+            raise TensileContact(f"base pressure turned tensile at F_T/F_N = {fst[K_.F_T_] / (P * L):.3f}")
+        if code == K_.GROW:
+            if ist[K_.NHIST_] >= hist.shape[1]:
+                hist = _grow(hist, 1)
+            if ist[K_.NIFACE_] >= if_t.size:
+                if_t = _grow(if_t, 0)
+                if_a = [_grow(a, 0) for a in if_a]
+                if_stuck = _grow(if_stuck, 0)
+            if ist[K_.NPREC_] >= prec.shape[0]:
+                prec = _grow(prec, 0)
+            if ist[K_.NONS_] >= ons.shape[0]:
+                ons = _grow(ons, 0)
+            continue
+        # KICK: the Python loop's kick, with the same random stream
+        fst[K_.NEXTKICK_] += o.kick_interval
+        if ist[K_.INEV_] == 0 and ist[K_.WASFAST_] == 0:
+            sl = ~stick
+            kick = o.kick * ld.V * rng.uniform(-1.0, 1.0, sl.sum())
+            v[sh.fr[sl]] = np.maximum(v[sh.fr[sl]] * sign[sl] + kick, 0.0) * sign[sl]
+            kicks.append({"t": float(fst[K_.T_]), "ell": _front(slipped, x, L)})
+        ist[K_.SKIPKICK_] = 1
+    nh, ni, nc = int(ist[K_.NHIST_]), int(ist[K_.NIFACE_]), int(ist[K_.NCYC_])
+    h = hist[:, :nh]
+    cycles = []
+    for c in range(nc):
+        cy = _Cycle(float(cyc[c, 0]), float(cyc[c, 1]), float(cyc[c, 2]), float(cyc[c, 3]), float(cyc[c, 4]),
+                    float(cyc[c, 5]), float(cyc[c, 6]), float(cyc[c, 7]))
+        sel = h[13] == c
+        cy.ratio_hist = h[6][sel]
+        cy.ell_hist = h[7][sel] / L
+        cycles.append(cy)
+    events = [{"start_t": float(e[0]), "start_U": float(e[1]), "end_t": float(e[2]), "end_U": float(e[3]),
+               "ratio_at_start": float(e[4])} for e in ev[:ist[K_.NEV_]]]
+    precursors = [{"t": float(q[0]), "U": float(q[1]), "ratio": float(q[2]), "length": float(q[3]),
+                   "cycle": int(q[4])} for q in prec[:ist[K_.NPREC_]]]
+    onsets = [{"t": float(q[0]), "U": float(q[1]), "ratio": float(q[2]), "ell": float(q[3]), "cycle": int(q[4])}
+              for q in ons[:ist[K_.NONS_]]]
+    hd = {}
+    for i, k in enumerate(K_.HIST_COLS[:-1]):
+        hd[k] = h[i].astype(np.int64) if k in ("step", "n_stuck", "in_event", "cycle") else h[i].copy()
+    iface = {"t": if_t[:ni].copy(), "slip": if_a[0][:ni].copy(), "slip_rate": if_a[1][:ni].copy(),
+             "tau": if_a[2][:ni].copy(), "p": if_a[3][:ni].copy(), "stuck": if_stuck[:ni].copy()}
+    res = _finish(cfg, sh, cycles, events, precursors, onsets, kicks, hd, iface, int(ist[K_.NSTEP_]),
+                  int(ist[K_.NREJ_]), K_.STOP_NAMES[int(ist[K_.STOP_])], float(fst[K_.T_]), float(fst[K_.U0_]), wall0)
+    res.summary["integrator"] = "backward_euler_adaptive"
+    return res
 
 
 def fluctuation_growth(res, t_skip: float = 2.0, max_rel_amp: float = 0.5):
