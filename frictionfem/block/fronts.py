@@ -182,7 +182,7 @@ def analyse_front(x, t, smoothing: float, speeds: dict, slow_fraction: float = 0
     sides = {}
     for side, name in ((1, "plus"), (-1, "minus")):
         on = ok & (side * (x - xn) >= 0.0)
-        ext = float(np.max(side * (x[on] - xn)))
+        ext = float(np.max(side * (x[on] - xn))) + 0.0
         out[f"extent_{name}"] = ext
         if on.sum() >= 2 and ext > 0.0:
             sides[name] = (ext, abs(_inv(_slope(x[on], t[on]))))

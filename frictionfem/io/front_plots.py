@@ -155,9 +155,9 @@ def plot_front_speed(path, x, records, wave_speeds: dict, title: str = "") -> Pa
 
 def plot_tau_p(path, x, records, mu_S: float, mu_K: float, title: str = "") -> Path:
     """τ/p along the base for each bulk slip, at the last quasi-static step (solid) and at
-    the last step before the whole base slipped (dashed), with μ_S and μ_K; the nodes of the
-    event's front are marked.  A front node already at μ_S before the front arrives fails
-    without a signal (a phase front)."""
+    the last step before the whole base slipped (dashed), with μ_S and μ_K; circles: each front
+    node's |τ|/p at the step before it left stick.  A region already at μ_S before the front
+    arrives fails without needing a signal (a phase front)."""
     x = np.asarray(x, float)
     bulk = _bulk(records)
     fig, axs = _figure((7.5, 4.5))
@@ -173,9 +173,10 @@ def plot_tau_p(path, x, records, mu_S: float, mu_K: float, title: str = "") -> P
             with np.errstate(divide="ignore", invalid="ignore"):
                 q = np.where(pr[f"p_{key}"] > 0, np.abs(pr[f"tau_{key}"]) / pr[f"p_{key}"], np.nan)
             ax.plot(x, q, ls=ls, color=c, lw=1.1, label=f"bulk {s['index']}, t = {pr[f't_{key}']:.2f} ({what})")
-            if key == "qs" and front.any():
-                ax.plot(x[front], q[front], ls="none", marker="o", ms=3.5, mfc="none", mec=c,
-                        label="front nodes" if i == 0 else None)
+        qb = r.get("q_before_switch")
+        if qb is not None and front.any():
+            ax.plot(x[front], mu_S * qb[front], ls="none", marker="o", ms=3.5, mfc="none", mec=c,
+                    label="front nodes: |τ|/p at the step before each left stick" if i == 0 else None)
     ax.axhline(mu_S, color="k", ls=":", lw=1.0, label=r"$\mu_S$")
     ax.axhline(mu_K, color="0.5", ls=":", lw=1.0, label=r"$\mu_K$")
     ax.set_xlabel("$x/H$")
