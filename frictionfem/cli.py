@@ -30,7 +30,13 @@ from typing import List, Optional
 
 import typer
 
+from .asperity.cli import gw_command
+from .block.cli import block_command
 from .cli_options import SetOpt, config_arg, fail, load_or_exit
+from .granular.impact.cli import impact_command
+from .granular.shear.cli import shear_command
+from .oned.cli import oned_command
+from .sweep_cli import fit_command, sweep_command
 
 from .block.config import load_config
 
@@ -83,13 +89,6 @@ def check(
     cfg = _load(config, set_)
     typer.echo(cfg.to_toml())
 
-
-from .asperity.cli import gw_command  # noqa: E402
-from .block.cli import block_command  # noqa: E402
-from .granular.impact.cli import impact_command  # noqa: E402
-from .granular.shear.cli import shear_command  # noqa: E402
-from .oned.cli import oned_command  # noqa: E402
-from .sweep_cli import fit_command, sweep_command  # noqa: E402
 
 #: the command table: name -> (command body, help; None: the body's docstring).  A new model is
 #: one row here, its command body built with :func:`frictionfem.cli_options.model_command`.
