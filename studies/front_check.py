@@ -84,6 +84,19 @@ def first_bulk(rec):
     return None
 
 
+def q_at_nucleation(rec, b, t_at=None):
+    """|τ|/(μ_S p) along the base at the last recorded x–t row before the nucleation time (or
+    before ``t_at``; rows at every accepted implicit step, every explicit chunk of 0.05)."""
+    t = np.asarray(rec["t"], float)
+    i = np.flatnonzero(t < (b["summary"]["nucleation_t"] if t_at is None else t_at))
+    if not i.size:
+        return None, math.nan
+    k = int(i[-1])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        q = np.where(rec["p"][k] > 0, np.abs(rec["tau"][k]) / (rec["mu_S"] * rec["p"][k]), np.nan)
+    return q.astype(float), float(t[k])
+
+
 def analyse(recs: dict, out: Path) -> dict:
     from frictionfem.io import front_plots
     res = {}
@@ -101,22 +114,37 @@ def analyse(recs: dict, out: Path) -> dict:
         t = b["t_switch"]
         ok = np.isfinite(t)
         row = {k: sm[k] for k in ("nucleation_x", "nucleation_t", "direction", "mean_speed", "max_speed", "class",
-                                  "class_mean", "n_nodes", "pre_slipped_extent", "t_quasi_static",
-                                  "t_resolution_max")}
+                                  "class_mean", "n_nodes", "pre_slipped_extent", "t_window", "t_resolution_max")}
         row["mu_M_first"] = rec["mu_M_first"]
         row["steps"] = rec["n_substeps"] or rec["n_steps"]
         row["wall_s"] = rec["wall_s"]
-        # τ/(μ_S p) over the front nodes at the last quasi-static step
-        pr = b["profiles"]
-        if "tau_qs" in pr:
-            with np.errstate(divide="ignore", invalid="ignore"):
-                q = np.abs(pr["tau_qs"]) / (rec["mu_S"] * pr["p_qs"])
-            row["tau_over_muS_p_front_min"] = float(np.nanmin(q[ok])) if ok.any() else math.nan
-            row["tau_over_muS_p_front_median"] = float(np.nanmedian(q[ok])) if ok.any() else math.nan
-            v = np.abs(b["velocity"])
-            fast = ok & (v > ws["c_p"])
-            row["n_nodes_faster_than_cp"] = int(fast.sum())
-            row["tau_over_muS_p_at_supersonic_min"] = float(np.nanmin(q[fast])) if fast.any() else math.nan
+        # where the front ran faster than c_p: was the base there at threshold before the front
+        # started?  (|τ|/(μ_S p) at the last recorded row before the nucleation)
+        v = np.abs(b["velocity"])
+        q, tq = q_at_nucleation(rec, b)
+        rec["q_nuc_xt"] = q
+        row["t_profile_before_nucleation"] = tq
+        fast = ok & (v > ws["c_p"])
+        row["n_nodes_faster_than_cp"] = int(fast.sum())
+        row["x_faster_than_cp"] = [float(xx) for xx in np.asarray(rec["x"])[fast]]
+        if q is not None:
+            row["q_nuc_front_min"] = float(np.nanmin(q[ok]))
+            row["q_nuc_front_median"] = float(np.nanmedian(q[ok]))
+            row["q_nuc_where_faster_than_cp_min"] = float(np.nanmin(q[fast])) if fast.any() else math.nan
+            row["q_nuc_where_slower_than_cs_min"] = (float(np.nanmin(q[ok & (v < ws["c_s"])]))
+                                                      if (ok & (v < ws["c_s"])).any() else math.nan)
+        if fast.any():
+            # the region crossed faster than c_p, just before its first node switched
+            ts = b["t_switch"]
+            ta, tb = float(np.min(ts[fast])), float(np.max(ts[fast]))
+            qf, tqf = q_at_nucleation(rec, b, t_at=ta)
+            rec["q_fast_xt"], rec["t_fast_xt"] = qf, tqf
+            xs = np.asarray(rec["x"])[fast]
+            row["fast_region"] = {"x0": float(xs.min()), "x1": float(xs.max()), "t_first": ta, "t_last": tb,
+                                  "duration": tb - ta, "p_wave_transit": float((xs.max() - xs.min()) / ws["c_p"]),
+                                  "t_profile": tqf,
+                                  "q_min": float(np.nanmin(qf[fast])) if qf is not None else math.nan,
+                                  "q_median": float(np.nanmedian(qf[fast])) if qf is not None else math.nan}
         if ex is not None and name != "explicit":
             be = first_bulk(ex)
             if be is not None:
@@ -128,6 +156,7 @@ def analyse(recs: dict, out: Path) -> dict:
                 row["max_rel_switch_diff"] = float(d.max()) if d.size else math.nan
                 row["max_rel_switch_diff_in_transits"] = float(d.max() / transit) if d.size else math.nan
                 row["max_rel_switch_diff_in_explicit_steps"] = float(d.max() / dt_ex) if d.size else math.nan
+                row["median_rel_switch_diff_in_transits"] = float(np.median(d) / transit) if d.size else math.nan
                 row["nucleation_dx_vs_explicit"] = float(sm["nucleation_x"] - be["summary"]["nucleation_x"])
         res[name] = row
     # the viscous (Kelvin–Voigt) scales of the material

@@ -207,3 +207,19 @@ def test_head_on_front_speed_scales_with_c_p():
         out[nu] = b["summary"]["mean_speed"] / res.fronts["summary"]["wave_speeds"]["c_p"]
     assert out[0.25] == pytest.approx(out[0.45], rel=0.1), out
     assert all(0.7 <= v <= 1.0 for v in out.values()), out
+
+
+def test_reference_viscosity_makes_the_front_outrun_the_p_wave():
+    """Kelvin–Voigt viscosity carries stress with no finite signal speed (ρ ü = ∇·(C:ε + η:ε̇) is
+    parabolic, not hyperbolic).  At the reference η1 = η2 = 1.41 every wavelength below
+    π η/(ρ c) ≈ 7 H is overdamped, and the same head-on step, in the explicit kernel, unsticks
+    the base ahead of the P wave: the apparent front is supersonic by physics of the model, not
+    by an implicit step coupling the base (measured: mean 8.0 c_p, nodes unstuck up to 1.4
+    time units before the P wave could reach them; η = 0.1: 0.91 c_p; η = 0.01: 0.84 c_p)."""
+    cfg, res, b = _head_on(["solver.integrator=explicit", "material.eta1=1.41", "material.eta2=1.41"])
+    ws = res.fronts["summary"]["wave_speeds"]
+    x = np.asarray(res.interface["x"])
+    t = b["t_switch"] - 2.0 * cfg.loading.preload_time
+    lead = np.max(np.hypot(x, cfg.geometry.h - cfg.geometry.rod_band) / ws["c_p"] - t)
+    assert b["summary"]["mean_speed"] > 3.0 * ws["c_p"]
+    assert lead > 0.5

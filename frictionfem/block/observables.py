@@ -44,7 +44,9 @@ rupture fronts (issue 19)
     is recorded at the step it happens (explicit runs: inside the kernel's chunk); per arrested
     precursor and per bulk slip the front (its nodes' switch times), nucleation site, direction,
     speed v_f(x) and class against c_s, c_R, c_p (definitions in :mod:`.fronts`), plus τ and p
-    along the base at the last quasi-static step and at the last step before each bulk slip.
+    along the base at the step before the front's first switch (``nuc``: how close to threshold
+    the base ahead of the front already was), at the last quasi-static step and at the last
+    step before each bulk slip.
 """
 
 from __future__ import annotations
@@ -320,6 +322,9 @@ class Observer:
                         with np.errstate(divide="ignore", invalid="ignore"):
                             q = np.abs(f0) / (self.cfg.friction.mu_S * N0)
                         w["q"] = np.where(fill, q, w["q"])
+                        if "q_nuc" not in w:          # the whole base just before the front started
+                            w["q_nuc"] = q
+                            w["nuc_profile"] = self._before
                 if "precursor" in self.new_events and not self._bulk_open:
                     self._add_front("precursor", w, s.t)
                     self._open_window(s.t, on)
@@ -329,7 +334,7 @@ class Observer:
                     w["t_start"] = s.t
                     w["profiles"] = {}
                     trib = self.ops.trib
-                    for name, rec in (("qs", self._qs), ("before", self._before)):
+                    for name, rec in (("nuc", w.get("nuc_profile")), ("qs", self._qs), ("before", self._before)):
                         if rec is not None:
                             w["profiles"].update({f"t_{name}": rec[0], f"tau_{name}": -rec[1] / trib,
                                                   f"p_{name}": rec[2] / trib})
@@ -356,12 +361,14 @@ class Observer:
                    t_window=w["t0"], t_ref=t_ref,
                    t_resolution_max=float(np.max(dt[ok])) if ok.any() else math.nan,
                    pre_slipped_extent=float(_front(w["pre"], self.x, self.L)), n_pre_slipped=int(w["pre"].sum()))
-        q = w["q"][ok]
+        qn = w.get("q_nuc", np.full(self.nb, np.nan))
+        q = qn[ok]
         q = q[np.isfinite(q)]
-        rec["tau_over_muS_p_before_switch_median"] = float(np.median(q)) if q.size else math.nan
-        rec["tau_over_muS_p_before_switch_min"] = float(np.min(q)) if q.size else math.nan
+        rec["tau_over_muS_p_at_nucleation_median"] = float(np.median(q)) if q.size else math.nan
+        rec["tau_over_muS_p_at_nucleation_min"] = float(np.min(q)) if q.size else math.nan
         return {"summary": rec, "t_switch": t.copy(), "dt": dt.copy(), "velocity": a["velocity"],
-                "pre": w["pre"].copy(), "q_before_switch": w["q"].copy(), "profiles": dict(w.get("profiles", {}))}
+                "pre": w["pre"].copy(), "q_before_switch": w["q"].copy(), "q_at_nucleation": qn.copy(),
+                "profiles": dict(w.get("profiles", {}))}
 
     def fronts(self) -> dict:
         """The front observables so far: ``summary`` (for summary.json: wave speeds, settings
@@ -372,7 +379,7 @@ class Observer:
         if self._bulk_open and self._win is not None:
             recs.append(self._front_record("bulk", self._win, self._win["t_start"]))
         cols = {k: [] for k in ("event", "kind", "index", "x", "t_switch", "speed", "velocity", "t_resolution",
-                                "tau_over_muS_p_before")}
+                                "tau_over_muS_p_at_nucleation")}
         for i, r in enumerate(recs):
             t = r["t_switch"]
             for k in np.flatnonzero(np.isfinite(t)):
@@ -384,7 +391,7 @@ class Observer:
                 cols["velocity"].append(float(r["velocity"][k]))
                 cols["speed"].append(abs(float(r["velocity"][k])))
                 cols["t_resolution"].append(float(r["dt"][k]))
-                cols["tau_over_muS_p_before"].append(float(r["q_before_switch"][k]))
+                cols["tau_over_muS_p_at_nucleation"].append(float(r["q_at_nucleation"][k]))
         summ = {"wave_speeds": dict(self.wave_speeds), "threshold": self.front_threshold,
                 "smoothing": self.front_smoothing,
                 "events": [dict(r["summary"], event=i) for i, r in enumerate(recs)]}

@@ -17,7 +17,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import LogNorm
 from matplotlib.figure import Figure
 
-from .rundir import atomic_path
+from .plots import save_png
 
 __all__ = ["plot_xt_fronts", "plot_front_speed", "plot_tau_p", "plot_run_fronts", "plot_front_check"]
 
@@ -34,12 +34,17 @@ def _figure(figsize=(7.5, 5.0), nrows=1, ncols=1):
 
 
 def _save(fig: Figure, path) -> Path:
-    try:
-        with atomic_path(path) as tmp:
-            fig.savefig(tmp, format="png", dpi=DPI)
-    finally:
-        fig.clear()
-    return Path(path)
+    return save_png(fig, path, dpi=DPI)
+
+
+def _finish_bulk(fig, ax, path, title: str, bulk, legend_loc: str, legend_size: float) -> Path:
+    """Title, the "no bulk slip" note when there is none, legend, then the PNG."""
+    if title:
+        ax.set_title(title)
+    if not bulk:
+        ax.text(0.5, 0.5, "no bulk slip", transform=ax.transAxes, ha="center")
+    ax.legend(loc=legend_loc, fontsize=legend_size)
+    return _save(fig, path)
 
 
 def _bulk(records):
@@ -145,19 +150,14 @@ def plot_front_speed(path, x, records, wave_speeds: dict, title: str = "") -> Pa
     lo = min(float(fin.min()) if fin.size else 0.1, 0.1)
     ax.set_ylim(lo / 2.0, top * 2.0)
     ax.set_xlim(x.min(), x.max())
-    if title:
-        ax.set_title(title)
-    if not bulk:
-        ax.text(0.5, 0.5, "no bulk slip", transform=ax.transAxes, ha="center")
-    ax.legend(loc="best", fontsize=7)
-    return _save(fig, path)
+    return _finish_bulk(fig, ax, path, title, bulk, "best", 7)
 
 
 def plot_tau_p(path, x, records, mu_S: float, mu_K: float, title: str = "") -> Path:
-    """τ/p along the base for each bulk slip, at the last quasi-static step (solid) and at
-    the last step before the whole base slipped (dashed), with μ_S and μ_K; circles: each front
-    node's |τ|/p at the step before it left stick.  A region already at μ_S before the front
-    arrives fails without needing a signal (a phase front)."""
+    """|τ|/p along the base for each bulk slip, at the step before the front's first switch
+    (solid; circles: the nodes the front then crossed) and at the last step before the whole
+    base slipped (dashed), with μ_S and μ_K.  A region already at μ_S before the front starts
+    fails without needing a signal (a phase front); one well below it must be loaded by one."""
     x = np.asarray(x, float)
     bulk = _bulk(records)
     fig, axs = _figure((7.5, 4.5))
@@ -167,16 +167,16 @@ def plot_tau_p(path, x, records, mu_S: float, mu_K: float, title: str = "") -> P
         pr = r["profiles"]
         s = r["summary"]
         front = np.isfinite(r["t_switch"])
-        for key, ls, what in (("qs", "-", "last quasi-static step"), ("before", "--", "step before the bulk slip")):
+        for key, ls, what in (("nuc", "-", "before the front's first switch"),
+                              ("before", "--", "step before the whole base slipped")):
             if f"tau_{key}" not in pr:
                 continue
             with np.errstate(divide="ignore", invalid="ignore"):
                 q = np.where(pr[f"p_{key}"] > 0, np.abs(pr[f"tau_{key}"]) / pr[f"p_{key}"], np.nan)
             ax.plot(x, q, ls=ls, color=c, lw=1.1, label=f"bulk {s['index']}, t = {pr[f't_{key}']:.2f} ({what})")
-        qb = r.get("q_before_switch")
-        if qb is not None and front.any():
-            ax.plot(x[front], mu_S * qb[front], ls="none", marker="o", ms=3.5, mfc="none", mec=c,
-                    label="front nodes: |τ|/p at the step before each left stick" if i == 0 else None)
+            if key == "nuc" and front.any():
+                ax.plot(x[front], q[front], ls="none", marker="o", ms=3.5, mfc="none", mec=c,
+                        label="front nodes" if i == 0 else None)
     ax.axhline(mu_S, color="k", ls=":", lw=1.0, label=r"$\mu_S$")
     ax.axhline(mu_K, color="0.5", ls=":", lw=1.0, label=r"$\mu_K$")
     ax.set_xlabel("$x/H$")
@@ -184,12 +184,7 @@ def plot_tau_p(path, x, records, mu_S: float, mu_K: float, title: str = "") -> P
     ax.set_ylim(0.0, 1.25 * mu_S)
     ax.set_xlim(x.min(), x.max())
     ax.grid(True, alpha=0.3)
-    if title:
-        ax.set_title(title)
-    if not bulk:
-        ax.text(0.5, 0.5, "no bulk slip", transform=ax.transAxes, ha="center")
-    ax.legend(loc="lower left", fontsize=6.5)
-    return _save(fig, path)
+    return _finish_bulk(fig, ax, path, title, bulk, "lower left", 6.5)
 
 
 def _event_window(r, pad_min=1.0):
@@ -234,7 +229,8 @@ def plot_run_fronts(plot_dir, res, max_zoom: int = 3) -> list[Path]:
 def plot_front_check(path, cases: dict) -> Path:
     """The study figure of ``studies/front_check.py``: for the first bulk slip of each case
     (a) the switch times from the nucleation against x, (b) v_f/c_s against x with the wave
-    speeds, (c) τ/(μ_S p) at the last quasi-static step, (d) the explicit run's x–t map around
+    speeds, (c) |τ|/(μ_S p) along the base just before the nucleation (from the recorded x–t
+    rows when the case carries ``q_nuc_xt``, else from the observer), (d) the explicit run's x–t map around
     the event with its front tips."""
     fig, axs = _figure((12.0, 8.5), 2, 2)
     (a, b), (c, d) = axs
@@ -255,12 +251,15 @@ def plot_front_check(path, cases: dict) -> Path:
                label=f"{name}: nucleation x = {s['nucleation_x']:.2f}, t = {s['nucleation_t']:.2f}")
         top = ws["c_p"] / ws["c_s"] * 30.0
         _plot_speed(b, x, r, ws, top, col, f"{name}: mean {s['mean_speed'] / ws['c_s']:.2g} c_s, {s['class']}")
-        pr = r["profiles"]
-        if "tau_qs" in pr:
-            with np.errstate(divide="ignore", invalid="ignore"):
-                q = np.where(pr["p_qs"] > 0, np.abs(pr["tau_qs"]) / (rec["mu_S"] * pr["p_qs"]), np.nan)
-            c.plot(x, q, color=col, lw=1.0, label=f"{name}, t = {pr['t_qs']:.2f}")
-            c.plot(x[ok], q[ok], ls="none", marker=mk, ms=3.5, mfc="none", mec=col)
+        qn = rec.get("q_nuc_xt") if rec.get("q_nuc_xt") is not None else r.get("q_at_nucleation")
+        if qn is not None:
+            c.plot(x, qn, lw=0.8, ls=":", color=col, label=f"{name}: before the nucleation")
+        qf = rec.get("q_fast_xt")
+        if qf is not None:
+            fast = ok & (np.abs(r["velocity"]) > ws["c_p"])
+            c.plot(x, qf, lw=1.2, color=col, label=f"{name}: t = {rec['t_fast_xt']:.2f}, before the region "
+                                                   r"crossed faster than $c_p$ (markers)")
+            c.plot(x[fast], qf[fast], ls="none", marker=mk, ms=4, mfc="none", mec=col)
         if name == "explicit":
             t0, t1 = _event_window(r, pad_min=0.5)
             _xt_panel(d, fig, x, np.asarray(rec["t"], float), rec["slip_rate"], t0, t1)
@@ -272,7 +271,7 @@ def plot_front_check(path, cases: dict) -> Path:
             d.set_ylabel(_TLABEL)
     a.set_xlabel("$x/H$")
     a.set_ylabel(r"switch time $-$ nucleation time")
-    a.set_title("(a) front tips of the first bulk slip (open: front nodes)", fontsize=9)
+    a.set_title("(a) front tips of the first bulk slip (switch time from the nucleation)", fontsize=9)
     a.grid(True, alpha=0.3)
     a.legend(fontsize=7)
     if ws is not None:
@@ -281,9 +280,9 @@ def plot_front_check(path, cases: dict) -> Path:
         b.legend(fontsize=7)
     c.axhline(1.0, color="k", ls=":", lw=1.0)
     c.set_xlabel("$x/H$")
-    c.set_ylabel(r"$|\tau|/(\mu_S p)$ at the last quasi-static step")
-    c.set_title("(c) how close to threshold the base was (markers: front nodes)", fontsize=9)
-    c.set_ylim(0.0, 1.15)
+    c.set_ylabel(r"$|\tau|/(\mu_S p)$")
+    c.set_title("(c) how close to threshold the base was before the front got there", fontsize=9)
+    c.set_ylim(min(0.8, c.get_ylim()[0]), 1.03)
     c.grid(True, alpha=0.3)
     c.legend(fontsize=7)
     return _save(fig, path)
