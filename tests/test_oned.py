@@ -7,6 +7,7 @@ Every comparison is between two independent computations: the time-stepped sheet
 from __future__ import annotations
 
 import json
+import math
 import tomllib
 
 import numpy as np
@@ -44,6 +45,29 @@ def test_theory_closed_forms_match_eigenproblem():
     ll = T.ell_c_closed_form(P, 50.0, dict(q, profile="linear"))
     assert np.log(lu[1] / lu[0]) / np.log(10) == pytest.approx(-0.5, abs=1e-9)
     assert np.log(ll[1] / ll[0]) / np.log(10) == pytest.approx(-1 / 3, abs=1e-9)
+
+
+def test_mu_M_theory_never_leaves_the_physical_range():
+    """μ_M_theory stays in [μ_K, μ_S] and names the bound it hits.  Exact limits: the virgin linear
+    theory is μ_S·ℓ_c/L in the adiabatic limit (V → 0), so it falls below μ_K exactly when
+    ℓ_c < L·μ_K/μ_S (closed-form ℓ_c); there the bound is μ_K, elsewhere the formula itself.  The
+    issue's case: the default model at P = 0.064 (formula 0.093 < μ_K = 0.1)."""
+    pr = dict(T.params_from_config(_cfg()), V=0.0)
+    L = 4.0
+    for P in np.geomspace(0.002, 0.3, 9):
+        raw = float(T.mu_M(P, L, pr, criterion="energy", n=200))
+        lc = float(T.ell_c_closed_form(P, L, pr))
+        assert raw == pytest.approx(0.38 * min(lc, L) / L, rel=5e-3)     # μ_S ℓ_c/L
+        val, bound, why = T.mu_M_theory_bound(P, L, pr, criterion="energy", n=200)
+        assert 0.1 <= val <= 0.38
+        if lc < L * 0.1 / 0.38 * 0.99:
+            assert bound == "mu_K" and val == 0.1 and "mu_K" in why
+        elif lc > L * 0.1 / 0.38 * 1.01:
+            assert bound is None and why is None and val == raw
+    pr = T.params_from_config(load_config(MODEL, ["loading.P_ext=0.064"]))
+    assert float(T.mu_M(0.064, 4.0, pr)) < 0.1
+    assert T.mu_M_theory_bound(0.064, 4.0, pr)[:2] == (0.1, "mu_K")
+    assert T.bound_mu_M(0.5, pr)[:2] == (0.38, "mu_S") and T.bound_mu_M(math.nan, pr)[1] == "nan"
 
 
 # --------------------------------------------------------------------------- adiabatic limit
@@ -188,7 +212,8 @@ def test_cli_smoke(tmp_path):
         assert (out / name).is_file(), name
     s = json.loads((out / "summary.json").read_text())
     for k in ("mu_M", "mu_M_first", "mu_M_steady", "ell_c", "precursors", "n_slip_events", "F_N", "n_steps",
-              "wall_time_s", "integrator", "ell_c_theory", "mu_M_theory"):
+              "wall_time_s", "integrator", "ell_c_theory", "mu_M_theory", "mu_M_theory_bound",
+              "mu_M_theory_bound_reason", "mu_M_linear_theory"):
         assert k in s, k
     assert s["n_slip_events"] == 1 and s["F_N"] == pytest.approx(0.006)
     assert 0.1 <= s["mu_M_first"] <= 0.38 + 1e-6

@@ -12,7 +12,14 @@ The friction law enters as the compiled law function and slip-speed update of
 :class:`frictionfem.friction.Law` (``law.fn``, ``law.slip_speed``): numba compiles one
 specialisation per law, and no law formula is written here.  The linear solve is LAPACK's
 banded LU with partial pivoting (dgbtf2/dgbtrs, the algorithm behind scipy's ``solve_banded``),
-written out, so that the compiled path and the Python one agree to round-off.
+written out, so that the compiled path and the Python one agree to the last bit.
+
+Caching: the helpers are cached on disk; the two functions that take the law as an argument
+(:func:`run`, :func:`_solve_step`) are not.  numba keys a cached overload on its argument types,
+and a dispatcher-typed argument (the law) never compares equal across processes: every process
+appended a new overload to the index (one per process, never hit), and saving that index failed
+in a worker with ``ReferenceError: underlying object has vanished`` (the pickled dispatcher of an
+earlier process).  So they compile once per process and law (~10-25 s on this shared machine).
 """
 
 from __future__ import annotations
@@ -23,11 +30,70 @@ import numpy as np
 from numba import njit
 
 from .. import friction
-from ..friction import node_slip_speed
 from ..loading import ramp_displacement
 from ..numba_cache import drop_stale_cache
 
 drop_stale_cache(__file__, friction.__file__)
+
+
+# ----------------------------------------------------------------------------- the laws, uncached
+# friction.py's functions that take a law as an argument (node_slip_speed, the slip-speed updates,
+# the numpy front ends mu/dmu/local_slip_speed) are compiled with cache=True; numba cannot cache
+# a dispatcher-typed argument (see the module docstring), and with an index left by an earlier
+# process they fail with "ReferenceError: underlying object has vanished".  The 1D model uses
+# twins of the same Python functions (friction's code, compiled here without the disk cache); the
+# law functions themselves (float arguments only) are friction's, cached.
+_node_slip_speed = njit(cache=False)(friction.node_slip_speed.py_func)
+_eval = njit(cache=False)(friction._eval.py_func)
+_TWINS: dict = {}
+
+
+def law_functions(name: str):
+    """(law.fn, uncached twin of law.slip_speed) of the registered law ``name``."""
+    law = friction.get_law(name)
+    if name not in _TWINS:
+        _TWINS[name] = njit(cache=False)(law.slip_speed.py_func)
+    return law.fn, _TWINS[name]
+
+
+@njit(cache=False)
+def _slip_many(law, solve, a, c, N, mu_S, mu_K, v_c):
+    out = np.empty(a.size)
+    for i in range(a.size):
+        out[i] = _node_slip_speed(law, solve, a[i], c[i], N[i], mu_S, mu_K, v_c)
+    return out
+
+
+def _apply(speed, law: str, mu_S, mu_K, v_c, which):
+    fn, _ = law_functions(law)
+    s = np.abs(np.asarray(speed, dtype=float))
+    return _eval(fn, s.ravel(), float(mu_S), float(mu_K), float(v_c), which).reshape(s.shape)[()]
+
+
+def mu(speed, law: str, mu_S: float, mu_K: float, v_c: float):
+    """:func:`frictionfem.friction.mu` (the same compiled code, without the disk cache)."""
+    return _apply(speed, law, mu_S, mu_K, v_c, 0)
+
+
+def dmu(speed, law: str, mu_S: float, mu_K: float, v_c: float):
+    """:func:`frictionfem.friction.dmu` (the same compiled code, without the disk cache)."""
+    return _apply(speed, law, mu_S, mu_K, v_c, 1)
+
+
+def weakening_rate(law: str, mu_S: float, mu_K: float, v_c: float) -> float:
+    """:func:`frictionfem.friction.weakening_rate`: |dμ/dv| at v → 0⁺."""
+    return float(-dmu(0.0, law, mu_S, mu_K, v_c))
+
+
+def local_slip_speed(a, c, N, law: str, mu_S: float, mu_K: float, v_c: float):
+    """:func:`frictionfem.friction.local_slip_speed` (the same compiled code, without the disk cache)."""
+    fn, solve = law_functions(law)
+    a = np.abs(np.asarray(a, dtype=float))
+    c = np.broadcast_to(np.asarray(c, dtype=float), a.shape)
+    N = np.broadcast_to(np.asarray(N, dtype=float), a.shape)
+    w = _slip_many(fn, solve, np.ascontiguousarray(a.ravel()), np.ascontiguousarray(c.ravel()),
+                   np.ascontiguousarray(N.ravel()), float(mu_S), float(mu_K), float(v_c))
+    return w.reshape(a.shape)[()]
 
 # return codes of run()
 DONE, GROW, KICK, TENSILE = 0, 1, 2, 3
@@ -201,7 +267,7 @@ def _solve_banded(J, bw, b, W, ipiv):
 
 
 # --------------------------------------------------------------------------- one step
-@njit(cache=True)
+@njit(cache=False)   # takes the law as an argument: see the module docstring on caching
 def _solve_step(law, solve, ab, bw, r, fr, N, mS, mK, vc, stick, sign, v, max_iter, f_out,
                 R, J, dv, react, W, ipiv, rev, T3):
     """Solve A v = r + f(v) with exact stick (the algorithm of model._solve_step).  ``stick``,
@@ -296,7 +362,7 @@ def _solve_step(law, solve, ab, bw, r, fr, N, mS, mK, vc, stick, sign, v, max_it
             if stick[k] and not rev[k] and abs(fs) > mS * N[k] * (1.0 + 1e-10):
                 sign[k] = -1.0 if fs > 0.0 else 1.0
                 Aii = ab[bw, fr[k]]
-                w = node_slip_speed(law, solve, abs(-fs / Aii), 1.0 / Aii, N[k], mS, mK, vc)
+                w = _node_slip_speed(law, solve, abs(-fs / Aii), 1.0 / Aii, N[k], mS, mK, vc)
                 v[fr[k]] = sign[k] * max(w, 1e-6 * vc)
                 stick[k] = False
                 changed = True
@@ -325,7 +391,7 @@ def _front(flags, x, L):
 
 
 # --------------------------------------------------------------------------- the loop
-@njit(cache=True)
+@njit(cache=False)   # takes the law as an argument: see the module docstring on caching
 def run(law, solve, prm, iprm, Kb, Cb, muu, k0, c0, K0row, C0row, mass0, fr, fr_node, ifr, x, w, p,
         u, v, stick, sign, slipped, fst, ist, cyc, ev, prec, ons, hist, if_t, if_slip, if_rate, if_tau,
         if_p, if_stuck):

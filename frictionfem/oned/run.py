@@ -25,7 +25,8 @@ def run_oned(cfg, out: Path, force: bool = False, progress: bool = False):
     lc = float(theory.ell_c(P, L, pr))
     s = res.summary
     s["ell_c_theory"] = lc
-    s["mu_M_theory"] = float(theory.mu_M(P, L, pr))
+    s["mu_M_theory"], s["mu_M_theory_bound"], s["mu_M_theory_bound_reason"] = theory.mu_M_theory_bound(P, L, pr)
+    s["mu_M_linear_theory"] = float(theory.mu_M(P, L, pr))   # the linear theory, unbounded (a lower bound past ell_c)
     s["theory_params"] = pr
     res.run_dir = run_dir
     rundir.write_csv_atomic(run_dir / "history.csv", res.history)

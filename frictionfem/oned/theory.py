@@ -12,7 +12,10 @@ Model:  ρH ü = H ∂x(E' ∂x u + η' ∂x u̇) − τ,   u(0,t) = U(t),  σ(L
   operator −η'H∂² − p|μ'| loses positivity; exact for uniform c, Airy for linear p).
 * :func:`ell_c_closed_form` — π√(η'H v_c/(Δμ P)) (uniform) and a₁'(η'H v_c L/(2Δμ P))^{1/3}
   (the talk's linear profile, a₁' the first zero of Ai(−ξ)Bi(0) − Bi(−ξ)Ai(0)).
-* :func:`mu_M` — μ_M = F_T(ℓ_c)/F_N with ℓ_c capped at L.
+* :func:`mu_M` — μ_M = F_T(ℓ_c)/F_N with ℓ_c capped at L (the linear theory).
+* :func:`bound_mu_M`, :func:`mu_M_theory_bound` — the theory's μ_M kept inside [μ_K, μ_S], with the
+  bound it hits and why (the run summary's ``mu_M_theory``, ``mu_M_theory_bound``,
+  ``mu_M_theory_bound_reason``).
 
 ``params`` throughout: a dict from :func:`params_from_config` (or the same keys by hand).
 """
@@ -24,10 +27,11 @@ import math
 import numpy as np
 from scipy import linalg, optimize, special
 
-from ..friction import dmu, mu, weakening_rate
+from .kernel import dmu, mu, weakening_rate  # friction.py's code, compiled without the disk cache
 
 __all__ = ["sheet_modulus", "sheet_viscosity", "params_from_config", "profile_coeffs", "adiabatic_FT",
-           "adiabatic_ell", "ell_c", "ell_c_closed_form", "mu_M", "airy_dirichlet_zero"]
+           "adiabatic_ell", "ell_c", "ell_c_closed_form", "mu_M", "airy_dirichlet_zero", "bound_mu_M",
+           "mu_M_theory_bound", "BOUND_REASONS"]
 
 
 # --------------------------------------------------------------------------- material
@@ -220,3 +224,36 @@ def mu_M(P, L, params: dict, criterion: str = "dynamic", n: int = 60):
     L = np.asarray(L, float)
     lc = np.minimum(ell_c(P, L, params, criterion, n), L)
     return adiabatic_FT(lc, P, L, params) / (P * L)
+
+
+# --------------------------------------------------------------------------- the physical range
+#: why a formula's μ_M is replaced by a bound (the summary key ``mu_M_theory_bound_reason``)
+BOUND_REASONS = {
+    "mu_K": "the formula gives F_T/F_N below mu_K, where no bulk slip can happen: a sheet sliding as a whole "
+            "needs F_T >= mu_K F_N (tau -> mu_K p at every slip speed >> v_c), so the instability the formula "
+            "predicts cannot end in bulk sliding there and the lower bound mu_K is reported (e.g. the virgin "
+            "linear theory mu_S ell_c/L once ell_c < L mu_K/mu_S)",
+    "mu_S": "the formula gives F_T/F_N above mu_S, which no peak can exceed in the adiabatic force balance "
+            "(every base point holds at most mu_S p); the upper bound mu_S is reported",
+    "nan": "the formula gave no finite value; nan is reported",
+}
+
+
+def bound_mu_M(value: float, params: dict):
+    """(value kept in [μ_K, μ_S], bound hit: "mu_K", "mu_S" or None, why or None)."""
+    v = float(value)
+    mK, mS = float(params["mu_K"]), float(params["mu_S"])
+    if not math.isfinite(v):
+        return math.nan, "nan", BOUND_REASONS["nan"]
+    if v < mK:
+        return mK, "mu_K", BOUND_REASONS["mu_K"]
+    if v > mS:
+        return mS, "mu_S", BOUND_REASONS["mu_S"]
+    return v, None, None
+
+
+def mu_M_theory_bound(P: float, L: float, params: dict, criterion: str = "dynamic", n: int = 60):
+    """The theory's μ_M for one load, never outside [μ_K, μ_S]: returns (μ_M, bound, why), with
+    bound = "mu_K" / "mu_S" when the formula left the range (μ_M is then that bound) and None
+    otherwise (why: :data:`BOUND_REASONS`).  The formula: :func:`mu_M` (the linear theory)."""
+    return bound_mu_M(float(mu_M(float(P), float(L), params, criterion, n)), params)

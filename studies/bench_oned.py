@@ -1,0 +1,90 @@
+"""Speed of the 1D sheet: the compiled time loop (frictionfem.oned.kernel) against the original
+Python loop, in the same process.
+
+    python studies/bench_oned.py --quick     # ~1-2 min: one ratio, the study's extreme loads
+    python studies/bench_oned.py             # the issue's runs (P = 0.008, 0.064, 3 cycles, 201 nodes)
+                                             # on both paths, and every load of studies/law_oned.py
+
+Prints, per case, the wall time of each path, the ratio python/numba (same process, compiled code
+warmed up first: the compile time is printed on its own) and whether μ_M of every cycle agrees.
+Targets (issue 14): a 3-cycle, 400-node run in <= 2 s at every load of the study, and >= 20x
+faster than the Python loop.  Speed is measured here, never asserted in a test.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "studies"))
+
+from frictionfem.oned.config import load_config  # noqa: E402
+from frictionfem.oned.model import simulate  # noqa: E402
+
+MODEL = ROOT / "models" / "oned_otsuki2013.toml"
+
+
+def _cfg(sets):
+    return load_config(MODEL, ["output.plots=false", "output.interface_every=100000"] + list(sets))
+
+
+def _time(cfg, engine):
+    t0 = time.perf_counter()
+    r = simulate(cfg, engine=engine)
+    return time.perf_counter() - t0, r.summary
+
+
+def compare(label, sets):
+    cfg = _cfg(sets)
+    tn, sn = _time(cfg, "numba")
+    tp, sp = _time(cfg, "python")
+    same = len(sn["mu_M"]) == len(sp["mu_M"]) and np.max(np.abs(np.subtract(sn["mu_M"], sp["mu_M"]))) <= 1e-10
+    print(f"{label:46s} steps {sn['n_steps']:7d}  python {tp:8.2f} s  numba {tn:6.3f} s  ratio {tp / tn:7.1f}x  "
+          f"mu_M equal to 1e-10: {same}", flush=True)
+    return tp / tn, tn
+
+
+def compiled_only(label, sets):
+    cfg = _cfg(sets)
+    tn, sn = _time(cfg, "numba")
+    print(f"{label:46s} steps {sn['n_steps']:7d}  numba {tn:6.3f} s  cycles {len(sn['mu_M'])}  "
+          f"({'<= 2 s' if tn <= 2.0 else '> 2 s'})", flush=True)
+    return tn
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true")
+    a = ap.parse_args(argv)
+    from law_oned import LENGTHS, PL2, N_NODES, PROFILES, load_sets
+
+    t0 = time.perf_counter()
+    for law in ("hyperbolic",):
+        simulate(_cfg(["geometry.L=1", "oned.n_nodes=21", "loading.n_slip_events=1", f"friction.law={law}"]))
+    print(f"compile (once per process and law): {time.perf_counter() - t0:.1f} s")
+    ratios, worst = [], 0.0
+    if a.quick:
+        ratios.append(compare("P=0.008, L=4, 201 nodes, 1 cycle", ["loading.P_ext=0.008", "loading.n_slip_events=1"]))
+        cases = [(prof, L, pl2) for prof in PROFILES for L in (LENGTHS[0], LENGTHS[-1]) for pl2 in (PL2[0], PL2[-1])]
+    else:
+        for P in (0.008, 0.064):
+            ratios.append(compare(f"issue run: P={P}, L=4, 201 nodes, 3 cycles", [f"loading.P_ext={P}"]))
+        ratios.append(compare("P=0.064, L=4, 400 nodes, 3 cycles", ["loading.P_ext=0.064", f"oned.n_nodes={N_NODES}"]))
+        cases = [(prof, L, pl2) for prof in PROFILES for L in LENGTHS for pl2 in PL2]
+    for prof, L, pl2 in cases:
+        tn = compiled_only(f"study load: {prof}, L={L:g}, P L^2={pl2:.3g}, 3 cycles",
+                           load_sets(prof, L, pl2, n_slip=3) + [f"oned.n_nodes={N_NODES}"])
+        worst = max(worst, tn)
+    r = np.array([x[0] for x in ratios])
+    print(f"ratio python/numba: min {r.min():.1f}x, max {r.max():.1f}x (target >= 20x)")
+    print(f"slowest 3-cycle {N_NODES}-node study run: {worst:.2f} s (target <= 2 s)")
+
+
+if __name__ == "__main__":
+    main()

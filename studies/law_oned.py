@@ -1,0 +1,280 @@
+"""Does mu_M = mu_K + C F_N^(-1/3) hold for the 1D sheet?  The law study of issue 14.
+
+    python studies/law_oned.py --quick --out /tmp/law_oned_quick     # CI: < 60 s
+    nice python studies/law_oned.py --jobs 2 --out runs/law_oned      # the full study
+
+Grid: pressure profiles uniform and moment; L in {4, 8, 16, 32, 64}; at every L, 17 loads with
+P_ext L^2 log-spaced over [0.03, 3] (8 per decade over 2 decades of F_N = P_ext L, the same range
+of L/ell_c at every L, since the linear theory's ell_c/L depends on P_ext L^2 only for the
+uniform profile); the reference parameters otherwise (models/oned_otsuki2013.toml); 400 nodes;
+6 bulk slips per point, so that mu_M_steady is the mean of the 5 cycles after a bulk slip
+(the virgin first peak is reported apart).
+
+Output in --out:
+* ``results.csv``: one row per point (profile, L, P_ext, F_N, mu_M per cycle, mu_M_steady and its
+  standard error, the linear theory's ell_c and mu_M, the theory past ell_c, steps, wall time);
+* ``law_oned.png``: mu_M_steady - mu_K against F_N, one colour per L, a panel per profile, the
+  fits drawn over their range (filled: in the fit range ell_c < L/2, open: outside);
+* ``fits.json``: per (profile, L) the exponent a of mu_M_steady - mu_K = C F_N^a, bootstrap 95 % CI,
+  R², n, fit range (frictionfem.fit.fit_rows, range rule ell_c_theory < L/2);
+* ``collapse.json``: for F_N, P_ext, L/ell_c (theory), F_N L, P_ext L^2 the rms scatter of
+  ln(mu_M_steady - mu_K) about one power law of that variable (points with ell_c < L/2, all L
+  pooled, per profile), ranked;
+* ``convergence.json``: mu_M_steady at halved dx and dt_max at three loads per profile, with the
+  relative change (target <= 0.5 %).
+Everything is also printed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "studies"))
+
+MODEL = ROOT / "models" / "oned_otsuki2013.toml"
+LENGTHS = (4.0, 8.0, 16.0, 32.0, 64.0)
+PL2 = tuple(float(x) for x in np.geomspace(0.03, 3.0, 17))
+N_NODES = 400
+N_SLIP = 6
+PROFILES = ("uniform", "moment")
+QUICK = {"lengths": (4.0, 8.0), "pl2": (0.35, 0.8, 1.8), "n_nodes": 101, "n_slip": 3}
+COLLAPSE_VARS = ("F_N", "P_ext", "L/ell_c", "F_N*L", "P_ext*L^2")
+
+
+def load_sets(profile: str, L: float, pl2: float, n_slip: int = N_SLIP, n_nodes: int = N_NODES,
+              dt_max: float | None = None) -> list[str]:
+    """The ``--set`` overrides of one study point (P_ext = pl2 / L^2)."""
+    s = [f"geometry.L={L!r}", f"loading.P_ext={pl2 / L ** 2!r}", f"oned.pressure_profile={profile}",
+         f"loading.n_slip_events={n_slip}", f"oned.n_nodes={n_nodes}", "loading.U_max=1000.0",
+         "solver.max_steps=20000000", "output.plots=false", "output.interface_every=100000"]
+    if dt_max is not None:
+        s.append(f"solver.dt_max={dt_max!r}")
+    return s
+
+
+def run_point(profile, L, pl2, n_slip, n_nodes, dt_max=None) -> dict:
+    """Simulate one point (in a worker) and return its CSV row."""
+    from frictionfem.oned import theory
+    from frictionfem.oned.config import load_config
+    from frictionfem.oned.model import simulate
+
+    cfg = load_config(MODEL, load_sets(profile, L, pl2, n_slip, n_nodes, dt_max))
+    t0 = time.perf_counter()
+    s = simulate(cfg).summary
+    wall = time.perf_counter() - t0
+    P = cfg.loading.P_ext
+    pr = dict(theory.params_from_config(cfg), initial_stress="kinetic")  # the steady (after-slip) cycles
+    lc = float(theory.ell_c(P, L, pr))
+    row = {"profile": profile, "L": L, "P_ext": P, "F_N": P * L, "P_ext_L2": pl2, "n_nodes": n_nodes,
+           "dt_max": cfg.solver.dt_max, "mu_K": cfg.friction.mu_K, "mu_S": cfg.friction.mu_S,
+           "n_cycles": len(s["mu_M"]), "mu_M_first": s["mu_M_first"], "mu_M_steady": s["mu_M_steady"],
+           "mu_M_steady_stderr": s["mu_M_steady_stderr"],
+           "mu_M_cycles": " ".join(f"{m:.6f}" for m in s["mu_M"]),
+           "ell_c_theory": lc, "mu_M_linear_theory": float(theory.mu_M(P, L, pr)),
+           "n_steps": s["n_steps"], "stop_reason": s["stop_reason"], "wall_s": wall,
+           "status": "ok" if len(s["mu_M"]) >= n_slip and math.isfinite(s["mu_M_steady"]) else "incomplete"}
+    for k, v in theory_columns(P, L, pr).items():
+        row[k] = v
+    return row
+
+
+def theory_columns(P, L, pr) -> dict:
+    """The theory past ell_c (frictionfem.oned.theory), as columns of the CSV."""
+    from frictionfem.oned import theory
+    out = {}
+    if hasattr(theory, "mu_M_theory_bound"):
+        val, why = theory.mu_M_theory_bound(P, L, pr)
+        out["mu_M_theory"], out["mu_M_theory_bound"] = float(val), why or ""
+    return out
+
+
+def run_grid(points, jobs: int, desc: str) -> list[dict]:
+    from joblib import Parallel, delayed
+    from tqdm import tqdm
+    # the expensive points first, so that two workers finish together
+    cost = [p[2] * p[3] * p[4] / (p[5] if len(p) > 5 and p[5] else 0.05) for p in points]
+    order = sorted(range(len(points)), key=lambda i: -cost[i])
+    rows = [None] * len(points)
+    gen = Parallel(n_jobs=jobs, return_as="generator")(delayed(run_point)(*points[i]) for i in order)
+    for i, row in zip(order, tqdm(gen, total=len(points), desc=desc, file=sys.stderr)):
+        rows[i] = row
+    return rows
+
+
+def write_csv(rows, path: Path):
+    keys = list(rows[0])
+    for r in rows:
+        keys += [k for k in r if k not in keys]
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, keys)
+        w.writeheader()
+        w.writerows(rows)
+
+
+def fits(rows) -> list[dict]:
+    from frictionfem.fit import fit_rows
+    out = []
+    for prof in sorted({r["profile"] for r in rows}):
+        rr = [dict(r, ell_c=r["ell_c_theory"]) for r in rows if r["profile"] == prof and r["status"] == "ok"]
+        f = fit_rows(rr, x="F_N", y="mu_M_steady", by="L", y0="mu_K", ell="ell_c_theory", weighted=False,
+                     n_boot=1000, seed=0)
+        for g in f["groups"]:
+            g["profile"] = prof
+            out.append(g)
+    return out
+
+
+def collapse(rows) -> dict:
+    from collapse import scatter_about_power_law
+    rep = {}
+    for prof in sorted({r["profile"] for r in rows}):
+        rr = [r for r in rows if r["profile"] == prof and r["status"] == "ok" and r["ell_c_theory"] < r["L"] / 2]
+        if len(rr) < 3:
+            continue
+        c = lambda k: np.array([float(r[k]) for r in rr])  # noqa: E731
+        L, F, P, lc = c("L"), c("F_N"), c("P_ext"), c("ell_c_theory")
+        d = c("mu_M_steady") - c("mu_K")
+        X = {"F_N": F, "P_ext": P, "L/ell_c": L / lc, "F_N*L": F * L, "P_ext*L^2": P * L ** 2}
+        res = []
+        for name in COLLAPSE_VARS:
+            rms, slope = scatter_about_power_law(X[name], d)
+            res.append({"variable": name, "rms_ln_residual": rms, "slope": slope, "n": int(len(rr))})
+        res.sort(key=lambda e: e["rms_ln_residual"])
+        rep[prof] = res
+    return rep
+
+
+def plot(rows, fit_groups, path: Path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    profs = sorted({r["profile"] for r in rows})
+    fig, axs = plt.subplots(1, len(profs), figsize=(6.2 * len(profs), 4.8), squeeze=False)
+    Ls = sorted({r["L"] for r in rows})
+    for ax, prof in zip(axs[0], profs):
+        for i, L in enumerate(Ls):
+            col = f"C{i}"
+            rr = sorted([r for r in rows if r["profile"] == prof and r["L"] == L and r["status"] == "ok"],
+                        key=lambda r: r["F_N"])
+            if not rr:
+                continue
+            F = np.array([r["F_N"] for r in rr])
+            d = np.array([r["mu_M_steady"] - r["mu_K"] for r in rr])
+            e = np.array([r["mu_M_steady_stderr"] for r in rr])
+            inr = np.array([r["ell_c_theory"] < L / 2 for r in rr])
+            ax.errorbar(F[inr], d[inr], yerr=e[inr], fmt="o", color=col, ms=4, capsize=2)
+            ax.errorbar(F[~inr], d[~inr], yerr=e[~inr], fmt="o", mfc="none", color=col, ms=4, capsize=2)
+            g = next((g for g in fit_groups if g["profile"] == prof and g["group"] == L), None)
+            lab = f"L = {L:g}"
+            if g is not None and g.get("status") == "ok":
+                xx = np.geomspace(g["range"]["x_min_used"], g["range"]["x_max_used"], 20)
+                ax.plot(xx, g["C"] * xx ** g["a"], "-", color=col)
+                lab += f": a = {g['a']:.3f} [{g['a_ci'][0]:.3f}, {g['a_ci'][1]:.3f}]"
+            ax.plot([], [], "o-", color=col, label=lab)
+        F_all = np.array([r["F_N"] for r in rows if r["profile"] == prof])
+        if F_all.size:
+            xx = np.geomspace(F_all.min(), F_all.max(), 10)
+            ax.plot(xx, 0.05 * (xx / xx[0]) ** (-1 / 3), "k:", lw=1, label=r"slope $-1/3$")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel(r"$F_N = P_{ext} L$")
+        ax.set_ylabel(r"$\mu_M - \mu_K$ (steady cycles, mean $\pm$ s.e.)")
+        ax.set_title(f"1D sheet, {prof} pressure; filled: $\\ell_c < L/2$ (fitted)", fontsize=10)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def convergence(profiles, L, pl2s, n_slip, n_nodes, jobs, base_rows) -> list[dict]:
+    """mu_M_steady at (dx, dt_max) against (dx/2, dt_max/2)."""
+    from frictionfem.oned.config import load_config
+    dt0 = load_config(MODEL).solver.dt_max
+    pts = [(prof, L, pl2, n_slip, 2 * (n_nodes - 1) + 1, dt0 / 2) for prof in profiles for pl2 in pl2s]
+    fine = run_grid(pts, jobs, "convergence")
+    out = []
+    for p, fr in zip(pts, fine):
+        br = next(r for r in base_rows if r["profile"] == p[0] and r["L"] == L and abs(r["P_ext_L2"] - p[2]) < 1e-12)
+        rel = (fr["mu_M_steady"] - br["mu_M_steady"]) / br["mu_M_steady"]
+        out.append({"profile": p[0], "L": L, "P_ext": br["P_ext"], "F_N": br["F_N"],
+                    "coarse": {"n_nodes": br["n_nodes"], "dt_max": br["dt_max"], "mu_M_steady": br["mu_M_steady"],
+                               "stderr": br["mu_M_steady_stderr"]},
+                    "fine": {"n_nodes": fr["n_nodes"], "dt_max": fr["dt_max"], "mu_M_steady": fr["mu_M_steady"],
+                             "stderr": fr["mu_M_steady_stderr"]},
+                    "rel_change": rel, "within_0.5%": bool(abs(rel) <= 0.005)})
+    return out
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument("--quick", action="store_true", help="CI size: 2 lengths x 3 loads x 2 profiles, 101 nodes")
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--lengths", type=float, nargs="*", default=None)
+    a = ap.parse_args(argv)
+    a.out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    if a.quick:
+        Ls, pl2s, nn, ns = QUICK["lengths"], QUICK["pl2"], QUICK["n_nodes"], QUICK["n_slip"]
+    else:
+        Ls, pl2s, nn, ns = LENGTHS, PL2, N_NODES, N_SLIP
+    if a.lengths:
+        Ls = tuple(a.lengths)
+    points = [(prof, L, pl2, ns, nn) for prof in PROFILES for L in Ls for pl2 in pl2s]
+    rows = run_grid(points, a.jobs, "law study")
+    write_csv(rows, a.out / "results.csv")
+    fg = fits(rows)
+    (a.out / "fits.json").write_text(json.dumps(fg, indent=1, default=str) + "\n")
+    col = collapse(rows)
+    (a.out / "collapse.json").write_text(json.dumps(col, indent=1) + "\n")
+    plot(rows, fg, a.out / "law_oned.png")
+    print(f"\nexponent a of mu_M_steady - mu_K = C F_N^a, fit range ell_c(theory) < L/2, bootstrap 95 % CI:")
+    print(f"{'profile':8s} {'L':>5s} {'F_N range':>19s} {'a':>7s} {'95 % CI':>18s} {'R2':>6s} {'n':>3s}")
+    for g in fg:
+        if g.get("status") == "ok":
+            rg = g["range"]
+            print(f"{g['profile']:8s} {g['group']:5g} {rg['x_min_used']:9.4g}-{rg['x_max_used']:<9.4g} {g['a']:7.3f} "
+                  f"[{g['a_ci'][0]:7.3f}, {g['a_ci'][1]:7.3f}] {g['r2']:6.3f} {g['n']:3d}")
+        else:
+            print(f"{g['profile']:8s} {g['group']:5g}  fit failed: {g.get('error')}")
+    print("\ncollapse: rms scatter of ln(mu_M_steady - mu_K) about one power law (ell_c < L/2, all L), ranked")
+    for prof, res in col.items():
+        for i, e in enumerate(res):
+            print(f"  {prof:8s} {i + 1}. {e['variable']:10s} rms {e['rms_ln_residual']:.4f}  slope {e['slope']:.3f}  "
+                  f"(n = {e['n']})")
+    if "mu_M_theory" in rows[0]:
+        print("\ntheory past ell_c (mu_M_theory) against the numerics (mu_M_steady), points with ell_c < L/2:")
+        for prof in PROFILES:
+            rr = [r for r in rows if r["profile"] == prof and r["status"] == "ok" and r["ell_c_theory"] < r["L"] / 2]
+            if rr:
+                err = np.array([(r["mu_M_theory"] - r["mu_M_steady"]) / r["mu_M_steady"] for r in rr])
+                print(f"  {prof:8s} max |error| {np.max(np.abs(err)) * 100:.2f} %, rms {np.sqrt(np.mean(err ** 2)) * 100:.2f} % "
+                      f"(n = {len(rr)})")
+    # resolution: halve dx and dt_max at three loads of the middle length (quick: one load)
+    Lc = Ls[len(Ls) // 2] if not a.quick else Ls[0]
+    cl = (pl2s[0],) if a.quick else (pl2s[len(pl2s) // 2], pl2s[-4], pl2s[-1])
+    conv = convergence(PROFILES, Lc, cl, ns, nn, a.jobs, rows)
+    (a.out / "convergence.json").write_text(json.dumps(conv, indent=1) + "\n")
+    print("\nresolution: mu_M_steady at (dx, dt_max) and at (dx/2, dt_max/2):")
+    for c in conv:
+        print(f"  {c['profile']:8s} L={c['L']:g} P_ext={c['P_ext']:.4g}: {c['coarse']['mu_M_steady']:.5f} "
+              f"(+-{c['coarse']['stderr']:.5f}, {c['coarse']['n_nodes']} nodes, dt_max {c['coarse']['dt_max']:g}) -> "
+              f"{c['fine']['mu_M_steady']:.5f} (+-{c['fine']['stderr']:.5f}, {c['fine']['n_nodes']} nodes, "
+              f"dt_max {c['fine']['dt_max']:g}): change {c['rel_change'] * 100:+.3f} % "
+              f"({'<=' if c['within_0.5%'] else '>'} 0.5 %)")
+    print(f"\nwrote {a.out}: results.csv, law_oned.png, fits.json, collapse.json, convergence.json "
+          f"({time.perf_counter() - t0:.0f} s)")
+
+
+if __name__ == "__main__":
+    main()
