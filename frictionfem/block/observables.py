@@ -278,8 +278,11 @@ class Observer:
     def _init_fronts(self) -> None:
         fr = getattr(self.cfg, "fronts", None)
         self.front_threshold = float(getattr(fr, "threshold", 1e-6))
-        self.front_smoothing = float(getattr(fr, "smoothing", 0.25 * self.cfg.geometry.H))
-        self.wave_speeds = _fk.wave_speeds_of(self.cfg)
+        self.front_smoothing = float(getattr(fr, "smoothing", 0.25 * getattr(self.cfg.geometry, "H", 1.0)))
+        try:
+            self.wave_speeds = _fk.wave_speeds_of(self.cfg)
+        except (AttributeError, ValueError):      # a config without a [material] section (tests)
+            self.wave_speeds = {"c_s": math.nan, "c_R": math.nan, "c_p": math.nan}
         nb = self.nb
         self._on = np.zeros(nb, bool)             # slip speed above the threshold at the last step
         self._win = None                          # the front being collected (see _open_window)
@@ -287,6 +290,7 @@ class Observer:
         self._before = None                       # (t, f_base, N_base) of the previous step
         self._bulk_open = False                   # the window belongs to a started bulk slip
         self.front_records: list[dict] = []
+        self._mu_S = float(getattr(self.cfg.friction, "mu_S", math.nan))
 
     def _open_window(self, t, on) -> None:
         """A new front window from time t: the nodes slipping now are its pre-slipped zone; the
@@ -320,7 +324,7 @@ class Observer:
                     if self._before is not None:      # |τ|/(μ_S p) at the step before the switch
                         f0, N0 = self._before[1], self._before[2]
                         with np.errstate(divide="ignore", invalid="ignore"):
-                            q = np.abs(f0) / (self.cfg.friction.mu_S * N0)
+                            q = np.abs(f0) / (self._mu_S * N0)
                         w["q"] = np.where(fill, q, w["q"])
                         if "q_nuc" not in w:          # the whole base just before the front started
                             w["q_nuc"] = q
@@ -333,7 +337,7 @@ class Observer:
                     self._bulk_open = True
                     w["t_start"] = s.t
                     w["profiles"] = {}
-                    trib = self.ops.trib
+                    trib = getattr(self.ops, "trib", 1.0)
                     for name, rec in (("nuc", w.get("nuc_profile")), ("qs", self._qs), ("before", self._before)):
                         if rec is not None:
                             w["profiles"].update({f"t_{name}": rec[0], f"tau_{name}": -rec[1] / trib,
