@@ -81,7 +81,7 @@ def _snapshot_fields(ops, cfg, s):
 
 
 def simulate(config, out=None, force: bool = False, progress: bool = False) -> Result:
-    """Run the block model described by a validated :class:`frictionfem.config.Config`.
+    """Run the block model described by a validated :class:`frictionfem.block.config.Config`.
 
     Parameters
     ----------
@@ -98,8 +98,7 @@ def simulate(config, out=None, force: bool = False, progress: bool = False) -> R
     run_dir = None
     if out is not None:
         from ..io import rundir
-        run_dir = rundir.prepare_run_dir(out, force=force)
-        rundir.write_text_atomic(run_dir / "config.toml", cfg.to_toml())
+        run_dir = rundir.start_run(out, cfg.to_toml(), force=force)
         if cfg.output.vtk:
             from ..io.vtk import PVDWriter
             writer = PVDWriter(run_dir, name="fields",
@@ -233,4 +232,4 @@ def write_run(res: Result, run_dir: Path) -> None:
             "viscous": e["viscous"], "friction": e["friction"], "numerical": e["numerical"],
             "residual": e["work_in"] - e["elastic"] - e["kinetic"] - e["viscous"] - e["friction"] - e["numerical"]},
             xlabel=r"$t$ ($H\sqrt{\rho/E}$)", ylabel="energy per unit depth ($EH^2$)", title=title)
-    rundir.write_json_atomic(run_dir / "summary.json", res.summary)
+    rundir.finish_run(run_dir, res.summary)
