@@ -191,7 +191,9 @@ def simulate(config, out=None, force: bool = False, progress: bool = False) -> R
     timing.update({"assembly": t_assembly, "observables": t_obs, "output": t_out})
     summary["timing_s"] = timing
     hist, iface = obs.arrays()
+    fronts = obs.fronts()                  # rupture fronts per event (issue 19): fronts.json, fronts.csv
     res = Result(config=cfg, summary=summary, history=hist, interface=iface, run_dir=run_dir, timing=timing)
+    res.fronts = fronts                    # per event: switch times, speeds, τ/p profiles
     if run_dir is not None:
         write_run(res, run_dir)
     return res
@@ -232,4 +234,11 @@ def write_run(res: Result, run_dir: Path) -> None:
             "viscous": e["viscous"], "friction": e["friction"], "numerical": e["numerical"],
             "residual": e["work_in"] - e["elastic"] - e["kinetic"] - e["viscous"] - e["friction"] - e["numerical"]},
             xlabel=r"$t$ ($H\sqrt{\rho/E}$)", ylabel="energy per unit depth ($EH^2$)", title=title)
+    fronts = getattr(res, "fronts", None)
+    if fronts is not None:
+        rundir.write_json_atomic(run_dir / "fronts.json", fronts["summary"])
+        rundir.write_csv_atomic(run_dir / "fronts.csv", fronts["rows"])
+        if cfg.output.plots:
+            from ..io import front_plots
+            front_plots.plot_run_fronts(run_dir / "plots", res)
     rundir.finish_run(run_dir, res.summary)
