@@ -223,3 +223,22 @@ def test_reference_viscosity_makes_the_front_outrun_the_p_wave():
     lead = np.max(np.hypot(x, cfg.geometry.h - cfg.geometry.rod_band) / ws["c_p"] - t)
     assert b["summary"]["mean_speed"] > 3.0 * ws["c_p"]
     assert lead > 0.5
+
+
+@pytest.mark.slow
+def test_front_check_study_quick(tmp_path):
+    """studies/front_check.py --quick (H/10, L/H = 2) runs end to end: the explicit kernel and
+    both implicit settings find the same nucleation site, and the figure is written."""
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+    root = Path(__file__).resolve().parents[1]
+    res = subprocess.run([sys.executable, str(root / "studies" / "front_check.py"), "--quick", "--out", str(tmp_path)],
+                         capture_output=True, text=True, timeout=900, cwd=root)
+    assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
+    out = json.loads((tmp_path / "front_check.json").read_text())
+    for name in ("implicit", "resolve_fronts"):
+        assert out[name]["nucleation_dx_vs_explicit"] == 0.0
+        assert out[name]["direction"] == out["explicit"]["direction"] == "+x"
+    assert (tmp_path / "front_check.png").stat().st_size > 10000

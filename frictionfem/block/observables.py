@@ -293,10 +293,12 @@ class Observer:
         self._mu_S = float(getattr(self.cfg.friction, "mu_S", math.nan))
 
     def _open_window(self, t, on) -> None:
-        """A new front window from time t: the nodes slipping now are its pre-slipped zone; the
-        others get the time of their first stick→slip switch inside the window."""
+        """A new front window from time t: the nodes slipping now are its pre-slipped zone (a node
+        leaves it when it sticks again); the others get the time of their first stick→slip
+        switch inside the window."""
         nb = self.nb
-        self._win = {"t0": t, "pre": on.copy(), "t": np.full(nb, np.nan), "dt": np.full(nb, np.nan),
+        self._win = {"t0": t, "pre": on.copy(), "pre0": on.copy(), "t": np.full(nb, np.nan),
+                     "dt": np.full(nb, np.nan),
                      "q": np.full(nb, np.nan)}
         self._bulk_open = False
 
@@ -317,6 +319,8 @@ class Observer:
                 self._open_window(s.t, on & ~new)
             w = self._win
             if w is not None:
+                # a node slipping when the window opened joins the front once it has stuck again
+                w["pre"] = w["pre"] & on
                 fill = new & np.isnan(w["t"]) & ~w["pre"]
                 if fill.any():
                     w["t"] = np.where(fill, tsw, w["t"])
@@ -364,7 +368,8 @@ class Observer:
                    cycle=max(len(self.cycles) - 1, 0) if kind == "precursor" else len(self.events) - 1,
                    t_window=w["t0"], t_ref=t_ref,
                    t_resolution_max=float(np.max(dt[ok])) if ok.any() else math.nan,
-                   pre_slipped_extent=float(_front(w["pre"], self.x, self.L)), n_pre_slipped=int(w["pre"].sum()))
+                   pre_slipped_extent=float(_front(w["pre0"], self.x, self.L)), n_pre_slipped=int(w["pre0"].sum()),
+                   n_pre_slipped_throughout=int(w["pre"].sum()))
         qn = w.get("q_nuc", np.full(self.nb, np.nan))
         q = qn[ok]
         q = q[np.isfinite(q)]
