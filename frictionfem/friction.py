@@ -3,10 +3,11 @@ of every law.
 
 Each law is written once, as a compiled (numba) function ``law(w, mu_S, mu_K, v_c) -> (μ, dμ/dw)``
 of the slip speed ``w = |v| >= 0``, and entered once in :data:`REGISTRY`.  The compiled
-integrators (the block's implicit base solve and explicit kernel, the 1D sheet) take the law
-function itself as an argument (numba compiles one specialisation per law), so a new law needs
-no edit anywhere else: write the function, add a :class:`Law` entry, and the config schemas, the
-key docs and every integrator accept it.
+integrators (the block's implicit base solve and explicit kernel, the 1D sheet) take the law by
+its index in the registry (:func:`law_index`) and call :func:`evaluate` and
+:func:`node_slip_speed`, whose dispatch over the laws is generated from the registry.  So a new
+law needs no edit anywhere else: write the function, add a :class:`Law` entry, and the config
+schemas, the key docs and every integrator accept it.
 
 Conventions
 -----------
@@ -73,15 +74,17 @@ def linear(w, mu_S, mu_K, v_c):
     return mu_K, 0.0
 
 
-# ----------------------------------------------------------------------------- slip-speed update
+# ----------------------------------------------------------------------------- slip-speed updates
+# A slip-speed update solves the slipping branch of one node, ``w = a − c μ(w) N`` for ``w > 0``
+# (``a`` = |frictionless trial speed|, ``c`` = compliance), given the law by its index in the
+# registry; :func:`evaluate` (generated below) calls the law.
 @njit(cache=True)
-def newton_slip_speed(law, a, c, N, mu_S, mu_K, v_c):
-    """Slip speed ``w > 0`` of a slipping node: the root of ``w = a − c μ(w) N`` by Newton from
-    ``w = a − c μ_K N`` (``a`` = |frictionless trial speed|, ``c`` = compliance).  The root is
-    unique while ``c N |μ'| < 1``, true for the small steps where the update is used."""
+def newton_slip_speed(law_id, a, c, N, mu_S, mu_K, v_c):
+    """The generic update: Newton from ``w = a − c μ_K N``.  The root is unique while
+    ``c N |μ'| < 1``, true for the small steps where the update is used."""
     w = max(a - c * mu_K * N, 0.0)
     for _ in range(NEWTON_MAX_ITER):
-        m, dm = law(w, mu_S, mu_K, v_c)
+        m, dm = evaluate(law_id, w, mu_S, mu_K, v_c)
         g = w - a + c * N * m
         dg = 1.0 + c * N * dm
         if dg < 1e-300:
@@ -94,7 +97,7 @@ def newton_slip_speed(law, a, c, N, mu_S, mu_K, v_c):
 
 
 @njit(cache=True)
-def hyperbolic_slip_speed(law, a, c, N, mu_S, mu_K, v_c):
+def hyperbolic_slip_speed(law_id, a, c, N, mu_S, mu_K, v_c):
     """Closed form of the update for the hyperbolic law: ``w (1 + w/v_c) = …`` is a quadratic,
     ``w²/v_c + w (1 − b/v_c) − (b − c N (μ_S − μ_K)) = 0`` with ``b = a − c N μ_K``."""
     b = a - c * N * mu_K
@@ -105,20 +108,9 @@ def hyperbolic_slip_speed(law, a, c, N, mu_S, mu_K, v_c):
 
 
 @njit(cache=True)
-def amontons_slip_speed(law, a, c, N, mu_S, mu_K, v_c):
+def amontons_slip_speed(law_id, a, c, N, mu_S, mu_K, v_c):
     """Closed form of the update for the jump: ``w = a − c μ_K N``."""
     return max(a - c * mu_K * N, 0.0)
-
-
-@njit(cache=True)
-def node_slip_speed(law, solve, a, c, N, mu_S, mu_K, v_c):
-    """|v| after the step of one node with frictionless trial speed ``a >= 0`` and compliance
-    ``c > 0`` (``v = a + c f``): 0 where it sticks (``a <= c μ_S N``), else ``solve(law, …)``
-    (the law's :attr:`Law.slip_speed`).  This is the whole stick/slip update of a lumped-mass
-    explicit step (``c = Δt/m``) and the first guess of the implicit ones."""
-    if a <= c * mu_S * N:
-        return 0.0
-    return solve(law, a, c, N, mu_S, mu_K, v_c)
 
 
 # ----------------------------------------------------------------------------- the registry
@@ -127,7 +119,7 @@ class Law:
     """One registered friction law.
 
     ``fn``: the compiled ``fn(w, mu_S, mu_K, v_c) -> (μ, dμ/dw)``; ``doc``: one line for the key
-    docs; ``slip_speed``: the compiled slip-branch update ``(law, a, c, N, mu_S, mu_K, v_c) -> w``
+    docs; ``slip_speed``: the compiled slip-branch update ``(law_id, a, c, N, mu_S, mu_K, v_c) -> w``
     (the generic Newton unless the law has a closed form)."""
 
     fn: Callable
@@ -135,7 +127,7 @@ class Law:
     slip_speed: Callable = newton_slip_speed
 
 
-#: every law by name, the default first
+#: every law by name, the default first; a law's index here is its ``law_id`` in compiled code
 REGISTRY: dict[str, Law] = {
     "hyperbolic": Law(hyperbolic, "mu_K + (mu_S - mu_K)/(1 + |v|/v_c)", hyperbolic_slip_speed),
     "exponential": Law(exponential, "mu_K + (mu_S - mu_K) exp(-|v|/v_c)"),
@@ -154,33 +146,76 @@ def get_law(name: str) -> Law:
         raise ValueError(f"friction.law must be one of {LAWS}, got {name!r}") from None
 
 
+def law_index(name: str) -> int:
+    """``law_id`` of the registered law ``name``: what the compiled integrators take."""
+    get_law(name)
+    return LAWS.index(name)
+
+
 def laws_doc() -> str:
     """``name: formula`` of every law, for the key docs."""
     return "; ".join(f"'{k}': {v.doc}" for k, v in REGISTRY.items())
 
 
+# ----------------------------------------------------------------------------- compiled dispatch
+# The integrators take the law as an integer (its index in REGISTRY), not as a function object:
+# numba's disk cache keys a compiled function on its argument types, and a function-typed argument
+# never matches across processes (every process would compile and append a new entry).  The two
+# dispatchers below are generated from the registry, so a new law needs no edit here; kernels that
+# call them inline friction.py's code and guard their cache with numba_cache.drop_stale_cache.
+def _dispatcher(name: str, args: str, entries: list, pass_id: bool) -> Callable:
+    call = ("law_id, " if pass_id else "") + args
+    src = [f"def {name}(law_id, {args}):"]
+    for i in range(len(entries)):
+        src.append(f"    if law_id == {i}:\n        return _f{i}({call})")
+    src.append(f"    return _f0({call})       # unreachable: ids come from law_index")
+    ns = {f"_f{i}": f for i, f in enumerate(entries)}
+    exec("\n".join(src), ns)
+    fn = ns[name]
+    fn.__module__ = __name__
+    fn.__doc__ = f"Generated from REGISTRY: the law ``law_id``'s function ({args})."
+    return njit(fn)
+
+
+#: ``evaluate(law_id, w, mu_S, mu_K, v_c) -> (μ, dμ/dw)`` of the law ``law_id``
+evaluate = _dispatcher("evaluate", "w, mu_S, mu_K, v_c", [law.fn for law in REGISTRY.values()], False)
+#: ``slip_speed(law_id, a, c, N, mu_S, mu_K, v_c) -> w``: the law's slip-branch update
+slip_speed = _dispatcher("slip_speed", "a, c, N, mu_S, mu_K, v_c", [law.slip_speed for law in REGISTRY.values()],
+                         True)
+
+
+@njit(cache=True)
+def node_slip_speed(law_id, a, c, N, mu_S, mu_K, v_c):
+    """|v| after the step of one node with frictionless trial speed ``a >= 0`` and compliance
+    ``c > 0`` (``v = a + c f``): 0 where it sticks (``a <= c μ_S N``), else the law's slip-speed
+    update.  This is the whole stick/slip update of a lumped-mass explicit step (``c = Δt/m``)
+    and the first guess of the implicit ones."""
+    if a <= c * mu_S * N:
+        return 0.0
+    return slip_speed(law_id, a, c, N, mu_S, mu_K, v_c)
+
+
 # ----------------------------------------------------------------------------- numpy front ends
 @njit(cache=True)
-def _eval(law, s, mu_S, mu_K, v_c, which):
+def _eval(law_id, s, mu_S, mu_K, v_c, which):
     out = np.empty(s.size)
     for i in range(s.size):
-        m, dm = law(s[i], mu_S, mu_K, v_c)
+        m, dm = evaluate(law_id, s[i], mu_S, mu_K, v_c)
         out[i] = m if which == 0 else dm
     return out
 
 
 @njit(cache=True)
-def _slip_many(law, solve, a, c, N, mu_S, mu_K, v_c):
+def _slip_many(law_id, a, c, N, mu_S, mu_K, v_c):
     out = np.empty(a.size)
     for i in range(a.size):
-        out[i] = node_slip_speed(law, solve, a[i], c[i], N[i], mu_S, mu_K, v_c)
+        out[i] = node_slip_speed(law_id, a[i], c[i], N[i], mu_S, mu_K, v_c)
     return out
 
 
 def _apply(speed, law: str, mu_S, mu_K, v_c, which):
-    fn = get_law(law).fn
     s = np.abs(np.asarray(speed, dtype=float))
-    return _eval(fn, s.ravel(), float(mu_S), float(mu_K), float(v_c), which).reshape(s.shape)[()]
+    return _eval(law_index(law), s.ravel(), float(mu_S), float(mu_K), float(v_c), which).reshape(s.shape)[()]
 
 
 def mu(speed, law: str, mu_S: float, mu_K: float, v_c: float):
@@ -208,10 +243,9 @@ def local_slip_speed(a, c, N, law: str, mu_S: float, mu_K: float, v_c: float):
     with speed ``w = |v| > 0`` solving ``w = |a| − c μ(w) N``.  Returns ``w`` (0 where the
     node sticks, i.e. where ``|a| <= c μ_S N``): :func:`node_slip_speed` per node.
     """
-    entry = get_law(law)
     a = np.abs(np.asarray(a, dtype=float))
     c = np.broadcast_to(np.asarray(c, dtype=float), a.shape)
     N = np.broadcast_to(np.asarray(N, dtype=float), a.shape)
-    w = _slip_many(entry.fn, entry.slip_speed, np.ascontiguousarray(a.ravel()), np.ascontiguousarray(c.ravel()),
+    w = _slip_many(law_index(law), np.ascontiguousarray(a.ravel()), np.ascontiguousarray(c.ravel()),
                    np.ascontiguousarray(N.ravel()), float(mu_S), float(mu_K), float(v_c))
     return w.reshape(a.shape)[()]

@@ -61,12 +61,14 @@ def run_case(name: str, out: Path) -> dict:
 
 
 def close(a, b, path="", rel=1e-9, abs_=1e-12):
-    """Differences between two JSON trees, numbers compared to round-off."""
+    """Differences of a new JSON tree ``a`` from the recorded ``b``, numbers compared to round-off.
+    Outputs may change only by additions: a key only in ``a`` is no difference, one only in ``b``
+    is."""
     bad = []
     if isinstance(a, dict) and isinstance(b, dict):
-        for k in sorted(set(a) | set(b)):
-            if k not in a or k not in b:
-                bad.append(f"{path}.{k}: only in {'new' if k in a else 'recorded'}")
+        for k in sorted(b):
+            if k not in a:
+                bad.append(f"{path}.{k}: recorded, missing now")
                 continue
             bad += close(a[k], b[k], f"{path}.{k}", rel, abs_)
     elif isinstance(a, list) and isinstance(b, list):

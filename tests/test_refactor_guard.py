@@ -31,3 +31,5 @@ def test_the_guard_can_fail():
     changed = json.loads(json.dumps(rec))
     changed["mu_M"][0] *= 1 + 1e-7
     assert close(changed, rec) and not close(rec, rec)
+    dropped = {k: v for k, v in rec.items() if k != "n_steps"}
+    assert close(dropped, rec) and not close({**rec, "new_key": 1.0}, rec)      # additions only

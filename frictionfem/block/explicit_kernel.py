@@ -5,8 +5,8 @@ reports one :class:`StepState` per call, together with what happened inside the 
 the observables must not miss (the largest rod force, which nodes slipped at all, whether
 the whole base slipped at some step).  The physics is that of the module docstring of
 :mod:`frictionfem.block.steppers`; the friction update is
-:func:`frictionfem.friction.node_slip_speed` per node, with the law passed in as its compiled
-function and slip-speed update (:class:`frictionfem.friction.Law`).
+:func:`frictionfem.friction.node_slip_speed` per node, the law given by its registry index
+(:func:`frictionfem.friction.law_index`).
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ def _smooth(s):
 
 @njit(cache=True)
 def explicit_chunk(nsteps, t, dt, u, vh, m, Kp, Ki, Kx, Cp, Ci, Cx, f_top, P_ext, t_pre, V, t_push, ramp,
-                   bx, bz, rx, zextra, law, slip, mu_S, mu_K, v_c, unilateral, fb, N, state, slipped_any, acc,
+                   bx, bz, rx, zextra, law_id, mu_S, mu_K, v_c, unilateral, fb, N, state, slipped_any, acc,
                    thr, t_switch):
     """Advance ``nsteps`` steps in place.  ``acc`` (float64[9]) accumulates
     [W_rod, W_top, D_visc, D_fric, F_T_last, F_T_max, U_at_max, t_at_max, x-impulse of rod and friction];
@@ -98,7 +98,7 @@ def explicit_chunk(nsteps, t, dt, u, vh, m, Kp, Ki, Kx, Cp, Ci, Cx, f_top, P_ext
             a = vn[ix]
             c = dt / m[ix]
             Nk = N[k] if N[k] > 0.0 else 0.0
-            w = node_slip_speed(law, slip, abs(a), c, Nk, mu_S, mu_K, v_c)
+            w = node_slip_speed(law_id, abs(a), c, Nk, mu_S, mu_K, v_c)
             vb = math.copysign(w, a) if w > 0.0 else 0.0
             fb[k] = (vb - a) / c
             if abs(vb) > thr and abs(vh[ix]) <= thr and math.isnan(t_switch[k]):

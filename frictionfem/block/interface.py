@@ -85,11 +85,11 @@ def solve_contact_interface(V_tr, vz_target, S, v0, state0, law, mu_S, mu_K, v_c
     (unilateral), lifted nodes whose gap would close land (sliding the way they move).  ``v0`` is the warm start
     (previous slip velocities), ``state0`` the previous states (2 = lifted).
     """
-    law_fn = friction.get_law(law).fn
+    law_id = friction.law_index(law)
     st = np.asarray(state0, dtype=np.int8)
     out = _solve(np.ascontiguousarray(V_tr, dtype=np.float64), np.ascontiguousarray(vz_target, dtype=np.float64),
                  np.ascontiguousarray(S, dtype=np.float64), np.ascontiguousarray(v0, dtype=np.float64), st,
-                 law_fn, float(mu_S), float(mu_K), float(v_c), bool(unilateral), float(tol), int(max_iter))
+                 law_id, float(mu_S), float(mu_K), float(v_c), bool(unilateral), float(tol), int(max_iter))
     code, V, F, state, it = out
     if code == 1:
         raise InterfaceNotConverged("Newton did not converge for a fixed contact/stick/slip set", it)
@@ -193,7 +193,7 @@ def _solve(V_tr, vz_target, S, v0, state0, law, mu_S, mu_K, v_c, unilateral, tol
                     if isslip[a]:
                         si = float(s[i])
                         w = max(si * V[i], 0.0)
-                        m, dm = law(w, mu_S, mu_K, v_c)
+                        m, dm = friction.evaluate(law, w, mu_S, mu_K, v_c)
                         Fz = F[n + i]
                         r[a] = F[i] + si * m * Fz
                         for b in range(nu):

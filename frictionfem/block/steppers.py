@@ -490,11 +490,11 @@ class ExplicitStepper:
         self.n_substeps = 0
 
     def run(self, t_end=math.inf):
-        from ..friction import get_law
+        from ..friction import law_index
         from .explicit_kernel import explicit_chunk
         ops, cfg, L = self.ops, self.cfg, self.loading
         fr = cfg.friction
-        law = get_law(fr.law)
+        law_id = law_index(fr.law)
         n = ops.ndof
         dt = self.dt
         K, C = ops.K.tocsr(), ops.C.tocsr()
@@ -520,7 +520,7 @@ class ExplicitStepper:
             t, all_once, vmax, tensile = explicit_chunk(
                 self.chunk, t, dt, u, vh, ops.m, K.indptr, K.indices, K.data, C.indptr, C.indices, C.data,
                 ops.f_top, L.P_ext, L.preload_time, L.V, L.t_push, L.ramp_time,
-                ops.base_x, ops.base_z, ops.rod_x, ops.fixed_z_extra, law.fn, law.slip_speed, fr.mu_S, fr.mu_K, fr.v_c,
+                ops.base_x, ops.base_z, ops.rod_x, ops.fixed_z_extra, law_id, fr.mu_S, fr.mu_K, fr.v_c,
                 fr.contact == "unilateral", fb, N, state, slipped, acc, self.front_threshold, t_switch)
             self.timing["step"] += time.perf_counter() - t0
             self.n_substeps += self.chunk

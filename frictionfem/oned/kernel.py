@@ -8,18 +8,14 @@ does.  It returns to Python only when a buffer must grow, when a kick is due (th
 numpy's Generator, kept in Python so that the random stream is the same), when the moment
 profile turns tensile, or when the run stops.
 
-The friction law enters as the compiled law function and slip-speed update of
-:class:`frictionfem.friction.Law` (``law.fn``, ``law.slip_speed``): numba compiles one
-specialisation per law, and no law formula is written here.  The linear solve is LAPACK's
+The friction law enters by its registry index (:func:`frictionfem.friction.law_index`), through
+:func:`frictionfem.friction.evaluate` and :func:`frictionfem.friction.node_slip_speed`: no law
+formula is written here.  The linear solve is LAPACK's
 banded LU with partial pivoting (dgbtf2/dgbtrs, the algorithm behind scipy's ``solve_banded``),
 written out, so that the compiled path and the Python one agree to the last bit.
 
-Caching: the helpers are cached on disk; the two functions that take the law as an argument
-(:func:`run`, :func:`_solve_step`) are not.  numba keys a cached overload on its argument types,
-and a dispatcher-typed argument (the law) never compares equal across processes: every process
-appended a new overload to the index (one per process, never hit), and saving that index failed
-in a worker with ``ReferenceError: underlying object has vanished`` (the pickled dispatcher of an
-earlier process).  So they compile once per process and law (~10-25 s on this shared machine).
+Caching: everything is cached on disk; the kernel inlines friction.py's code, so its cache is
+dropped when friction.py changes (:func:`frictionfem.numba_cache.drop_stale_cache`).
 """
 
 from __future__ import annotations
@@ -35,65 +31,6 @@ from ..numba_cache import drop_stale_cache
 
 drop_stale_cache(__file__, friction.__file__)
 
-
-# ----------------------------------------------------------------------------- the laws, uncached
-# friction.py's functions that take a law as an argument (node_slip_speed, the slip-speed updates,
-# the numpy front ends mu/dmu/local_slip_speed) are compiled with cache=True; numba cannot cache
-# a dispatcher-typed argument (see the module docstring), and with an index left by an earlier
-# process they fail with "ReferenceError: underlying object has vanished".  The 1D model uses
-# twins of the same Python functions (friction's code, compiled here without the disk cache); the
-# law functions themselves (float arguments only) are friction's, cached.
-_node_slip_speed = njit(cache=False)(friction.node_slip_speed.py_func)
-_eval = njit(cache=False)(friction._eval.py_func)
-_TWINS: dict = {}
-
-
-def law_functions(name: str):
-    """(law.fn, uncached twin of law.slip_speed) of the registered law ``name``."""
-    law = friction.get_law(name)
-    if name not in _TWINS:
-        _TWINS[name] = njit(cache=False)(law.slip_speed.py_func)
-    return law.fn, _TWINS[name]
-
-
-@njit(cache=False)
-def _slip_many(law, solve, a, c, N, mu_S, mu_K, v_c):
-    out = np.empty(a.size)
-    for i in range(a.size):
-        out[i] = _node_slip_speed(law, solve, a[i], c[i], N[i], mu_S, mu_K, v_c)
-    return out
-
-
-def _apply(speed, law: str, mu_S, mu_K, v_c, which):
-    fn, _ = law_functions(law)
-    s = np.abs(np.asarray(speed, dtype=float))
-    return _eval(fn, s.ravel(), float(mu_S), float(mu_K), float(v_c), which).reshape(s.shape)[()]
-
-
-def mu(speed, law: str, mu_S: float, mu_K: float, v_c: float):
-    """:func:`frictionfem.friction.mu` (the same compiled code, without the disk cache)."""
-    return _apply(speed, law, mu_S, mu_K, v_c, 0)
-
-
-def dmu(speed, law: str, mu_S: float, mu_K: float, v_c: float):
-    """:func:`frictionfem.friction.dmu` (the same compiled code, without the disk cache)."""
-    return _apply(speed, law, mu_S, mu_K, v_c, 1)
-
-
-def weakening_rate(law: str, mu_S: float, mu_K: float, v_c: float) -> float:
-    """:func:`frictionfem.friction.weakening_rate`: |dμ/dv| at v → 0⁺."""
-    return float(-dmu(0.0, law, mu_S, mu_K, v_c))
-
-
-def local_slip_speed(a, c, N, law: str, mu_S: float, mu_K: float, v_c: float):
-    """:func:`frictionfem.friction.local_slip_speed` (the same compiled code, without the disk cache)."""
-    fn, solve = law_functions(law)
-    a = np.abs(np.asarray(a, dtype=float))
-    c = np.broadcast_to(np.asarray(c, dtype=float), a.shape)
-    N = np.broadcast_to(np.asarray(N, dtype=float), a.shape)
-    w = _slip_many(fn, solve, np.ascontiguousarray(a.ravel()), np.ascontiguousarray(c.ravel()),
-                   np.ascontiguousarray(N.ravel()), float(mu_S), float(mu_K), float(v_c))
-    return w.reshape(a.shape)[()]
 
 # return codes of run()
 DONE, GROW, KICK, TENSILE = 0, 1, 2, 3
@@ -267,8 +204,8 @@ def _solve_banded(J, bw, b, W, ipiv):
 
 
 # --------------------------------------------------------------------------- one step
-@njit(cache=False)   # takes the law as an argument: see the module docstring on caching
-def _solve_step(law, solve, ab, bw, r, fr, N, mS, mK, vc, stick, sign, v, max_iter, f_out,
+@njit(cache=True)
+def _solve_step(law_id, ab, bw, r, fr, N, mS, mK, vc, stick, sign, v, max_iter, f_out,
                 R, J, dv, react, W, ipiv, rev, T3):
     """Solve A v = r + f(v) with exact stick (the algorithm of model._solve_step).  ``stick``,
     ``sign``, ``v`` (unknown dofs) are updated in place; ``f_out`` gets the friction forces on
@@ -305,7 +242,7 @@ def _solve_step(law, solve, ab, bw, r, fr, N, mS, mK, vc, stick, sign, v, max_it
                 if stick[k]:
                     R[i] = 0.0
                 else:
-                    m_, dm_ = law(abs(v[i]), mS, mK, vc)
+                    m_, dm_ = friction.evaluate(law_id, abs(v[i]), mS, mK, vc)
                     R[i] = R[i] - (-m_ * N[k] * sign[k])
                     J[bw, i] += dm_ * N[k]
             for k in range(nfr):
@@ -362,7 +299,7 @@ def _solve_step(law, solve, ab, bw, r, fr, N, mS, mK, vc, stick, sign, v, max_it
             if stick[k] and not rev[k] and abs(fs) > mS * N[k] * (1.0 + 1e-10):
                 sign[k] = -1.0 if fs > 0.0 else 1.0
                 Aii = ab[bw, fr[k]]
-                w = _node_slip_speed(law, solve, abs(-fs / Aii), 1.0 / Aii, N[k], mS, mK, vc)
+                w = friction.node_slip_speed(law_id, abs(-fs / Aii), 1.0 / Aii, N[k], mS, mK, vc)
                 v[fr[k]] = sign[k] * max(w, 1e-6 * vc)
                 stick[k] = False
                 changed = True
@@ -372,7 +309,7 @@ def _solve_step(law, solve, ab, bw, r, fr, N, mS, mK, vc, stick, sign, v, max_it
                 if stick[k]:
                     f_out[k] = react[i]
                 else:
-                    m_, dm_ = law(abs(v[i]), mS, mK, vc)
+                    m_, dm_ = friction.evaluate(law_id, abs(v[i]), mS, mK, vc)
                     f_out[k] = -m_ * N[k] * sign[k]
             return 0
     return 1
@@ -391,8 +328,8 @@ def _front(flags, x, L):
 
 
 # --------------------------------------------------------------------------- the loop
-@njit(cache=False)   # takes the law as an argument: see the module docstring on caching
-def run(law, solve, prm, iprm, Kb, Cb, muu, k0, c0, K0row, C0row, mass0, fr, fr_node, ifr, x, w, p,
+@njit(cache=True)
+def run(law_id, prm, iprm, Kb, Cb, muu, k0, c0, K0row, C0row, mass0, fr, fr_node, ifr, x, w, p,
         u, v, stick, sign, slipped, fst, ist, cyc, ev, prec, ons, hist, if_t, if_slip, if_rate, if_tau,
         if_p, if_stuck):
     """Advance the sheet until it stops or needs Python (see the module docstring); every array
@@ -461,7 +398,7 @@ def run(law, solve, prm, iprm, Kb, Cb, muu, k0, c0, K0row, C0row, mass0, fr, fr_
             sg1[k] = sign[k]
         for i in range(n):
             v1[i] = v[i]
-        status = _solve_step(law, solve, ab, bw, rr, fr, Nf, mS, mK, vc, st1, sg1, v1, max_iter, f1,
+        status = _solve_step(law_id, ab, bw, rr, fr, Nf, mS, mK, vc, st1, sg1, v1, max_iter, f1,
                              R, J, dv, react, W, ipiv, rev, T3)
         if status != 0:
             ist[NREJ_] += 1
@@ -506,7 +443,7 @@ def run(law, solve, prm, iprm, Kb, Cb, muu, k0, c0, K0row, C0row, mass0, fr, fr_
         F_T = mass0 * a0 + (ku + cv)
         if not lag:
             if v0 > 0.0:
-                m_, dm_ = law(abs(v0), mS, mK, vc)
+                m_, dm_ = friction.evaluate(law_id, abs(v0), mS, mK, vc)
                 f0 = -m_ * p[0] * w[0]
             elif kinetic:
                 f0 = -mK * p[0] * w[0]
@@ -599,7 +536,7 @@ def run(law, solve, prm, iprm, Kb, Cb, muu, k0, c0, K0row, C0row, mass0, fr, fr_
                 if_tau[s, fr_node[k]] = -f1[k] / w[fr_node[k]]
             if not lag:
                 if v0 > 0.0:
-                    m_, dm_ = law(abs(v0), mS, mK, vc)
+                    m_, dm_ = friction.evaluate(law_id, abs(v0), mS, mK, vc)
                     if_tau[s, 0] = m_ * p[0]
                 else:
                     if_tau[s, 0] = 0.0

@@ -27,7 +27,7 @@ from scipy.linalg import solve_banded
 from ..fronts import front_extent as _front
 from ..fronts import two_line_fit
 from ..loading import ramp_displacement
-from .kernel import dmu, local_slip_speed, mu  # friction.py's code, compiled without the disk cache
+from ..friction import dmu, law_index, local_slip_speed, mu
 from ..result import Result
 from .theory import sheet_modulus, sheet_viscosity
 
@@ -518,7 +518,7 @@ def _simulate_compiled(cfg) -> Result:
     wall0 = time.perf_counter()
     sh = Sheet(cfg)
     fr_, ld, so, o = cfg.friction, cfg.loading, cfg.solver, cfg.oned
-    law_fn, law_slip = K_.law_functions(fr_.law)     # law.fn and law.slip_speed of friction.get_law
+    law_id = law_index(fr_.law)
     mS, mK, vc = fr_.mu_S, fr_.mu_K, fr_.v_c
     L, P = sh.L, ld.P_ext
     F_N = P * L
@@ -558,7 +558,7 @@ def _simulate_compiled(cfg) -> Result:
     rng = np.random.default_rng(o.seed)
     kicks: list = []
     while True:
-        code = K_.run(law_fn, law_slip, prm, iprm, Kb, Cb, sh.muu, k0, c0, K0row, C0row, float(sh.mass[0]),
+        code = K_.run(law_id, prm, iprm, Kb, Cb, sh.muu, k0, c0, K0row, C0row, float(sh.mass[0]),
                       sh.fr, sh.fr_node, sh.ifr, x, sh.w, p, u, v, stick, sign, slipped, fst, ist, cyc, ev, prec, ons,
                       hist, if_t, *if_a, if_stuck)
         if code == K_.DONE:

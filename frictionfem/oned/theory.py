@@ -27,7 +27,7 @@ import math
 import numpy as np
 from scipy import linalg, optimize, special
 
-from .kernel import dmu, mu, weakening_rate  # friction.py's code, compiled without the disk cache
+from ..friction import dmu, mu, weakening_rate
 
 __all__ = ["sheet_modulus", "sheet_viscosity", "params_from_config", "profile_coeffs", "adiabatic_FT",
            "adiabatic_ell", "ell_c", "ell_c_closed_form", "mu_M", "airy_dirichlet_zero", "bound_mu_M",
