@@ -118,7 +118,7 @@ def mesh_divisions(L: float, H: float, element_size: float) -> tuple[int, int]:
 
 
 def build_operators(cfg) -> BlockOperators:
-    """Assemble the block's operators from a validated :class:`frictionfem.config.Config`."""
+    """Assemble the block's operators from a validated :class:`frictionfem.block.config.Config`."""
     g, mat, msh = cfg.geometry, cfg.material, cfg.mesh
     L, H = g.L, g.H
     nx, nz = mesh_divisions(L, H, msh.element_size)

@@ -13,10 +13,11 @@ Python API::
     r = impact.binary_impact(law, forces.coulomb_law(0.25), g, v=1.0, sin_gamma=0.5)
     r.e_n, r.t_n, r.psi_i, r.psi_f, r.e_t, r.e
 
-Modules: :mod:`.forces` (the laws: numba scalar kernels, per-contact history, vectorised
+Shared modules: :mod:`.forces` (the laws: numba scalar kernels, per-contact history, vectorised
 wrappers), :mod:`.integrators` (compiled Gear 5th order and velocity Verlet: binary impact, 1D
-column), :mod:`.impact` (impacts and measurements), :mod:`.theory` (closed forms), :mod:`.config`
-and :mod:`.cli` (``frictionfem impact``).
+column), :mod:`.events` (slip events, power-law fits), :mod:`.theory` (closed forms).  The two
+models are packages of the same shape (config, model, run, cli): :mod:`.impact` (binary impacts,
+``frictionfem impact``) and :mod:`.shear` (the sheared layer, ``frictionfem shear``).
 
 For a many-grain DEM (issue 8): keep one history row ``h`` of length ``forces.N_HISTORY`` per
 contact (zeros when it opens), call ``forces.normal_force_kernel(code, p, xi, xidot, h, h_out)``
