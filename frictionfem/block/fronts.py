@@ -11,10 +11,11 @@ switch time t_k
     step (resolution: that step's Δt); explicit runs: the first such sub-step of each reported
     chunk, recorded inside the compiled kernel (resolution: the explicit Δt).
 front of an event
-    the nodes that switched during the event, with their switch times: for an arrested
-    precursor every node that switched during its episode; for a bulk slip every node that
-    switched after the last quasi-static step of the cycle (the nodes already slipping then,
-    the *pre-slipped* zone, are kept apart: they did not switch in the event).
+    the nodes that left stick inside the event's window, with their first switch time there.
+    A window opens at the start of the push, after every arrested precursor and at the end of
+    every bulk slip; an arrested precursor closes it (its front), a bulk slip closes it once
+    every node has switched (or at the slip's end).  The nodes slipping when the window opened
+    (the *pre-slipped* zone) join the front only after they have stuck again.
 nucleation
     the front node that switched first (ties: the one nearest the middle of the tied group).
 direction
