@@ -109,6 +109,7 @@ for _name, (_command, _help) in COMMANDS.items():
 
 
 def main() -> None:  # pragma: no cover
+    """Entry point of the ``frictionfem`` console script: run the typer app."""
     app()
 
 

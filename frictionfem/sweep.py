@@ -129,16 +129,24 @@ def expand_grid(grid: Mapping[str, list]) -> list[dict]:
 
 @dataclass
 class Point:
+    """One point of a sweep: the varied keys' values, its validated config and its hash.
+
+    The point runs into ``<out>/points/<hash>/`` (:meth:`run_dir`).
+    """
     params: dict                 # the varied keys -> values
     config: Any                  # the validated resolved config
     hash: str
 
     def run_dir(self, out: Path) -> Path:
+        """The point's run folder under the sweep folder ``out``: ``out/points/<hash>``."""
         return Path(out) / "points" / self.hash
 
 
 @dataclass
 class Sweep:
+    """A validated sweep (from :func:`load_sweep` or :func:`sweep_from_dict`): the base model, the kind,
+    the fixed overrides (``[set]`` plus the defaults the sweep added) and the points.
+    """
     base: Path
     kind: str
     fixed: dict                  # [set] plus the sweep defaults
@@ -150,6 +158,7 @@ class Sweep:
     defaults: dict = field(default_factory=dict)   # what the sweep added by default
 
     def to_dict(self) -> dict:
+        """The sweep as written to ``sweep.json``: base, kind, description, set, defaults added, varied keys, points."""
         return {"base": str(self.base), "kind": self.kind, "description": self.description, "set": self.fixed,
                 "defaults_added": self.defaults, "varied": self.varied,
                 "points": [{"hash": p.hash, **p.params} for p in self.points]}
@@ -395,6 +404,9 @@ def read_results(path: str | Path) -> list[dict]:
 
 @dataclass
 class SweepResult:
+    """What :func:`run_sweep` returns: the sweep folder, the ``results.csv`` rows, and how many points
+    were run, skipped (finished before), succeeded and failed, with the wall time in seconds.
+    """
     out: Path
     rows: list[dict]
     n_run: int
@@ -405,6 +417,7 @@ class SweepResult:
 
     @property
     def results_csv(self) -> Path:
+        """Path of the sweep's ``results.csv``."""
         return self.out / "results.csv"
 
 

@@ -39,10 +39,12 @@ class JunctionLaw:
 
     @property
     def coeffs(self):
+        """(C1, C2, C3): the prefactors of δA, δW, δF, in the units of the overlap z."""
         return (self.C1, self.C2, self.C3)
 
     @property
     def exponents(self):
+        """(alpha, beta, gamma): the exponents of δA, δW, δF in the overlap z."""
         return (self.alpha, self.beta, self.gamma)
 
 
@@ -80,6 +82,7 @@ class Surface:
 
     @property
     def sigma(self) -> float:
+        """Combined summit-height standard deviation σ = √(σ₁² + σ₂²) of the two surfaces."""
         return gw.combined_sigma(self.sigma1, self.sigma2)
 
 

@@ -17,12 +17,26 @@ from ..io import rundir
 
 
 def law_from_config(cfg):
+    """The Hertz junction law of a validated GW config (its ``[junction]`` section).
+
+    Returns
+    -------
+    JunctionLaw
+        from :func:`frictionfem.asperity.junction.hertz_law`; raises ``ValueError`` for an unknown junction type.
+    """
     from .junction import hertz_law
     j = cfg.junction
     return hertz_law(j.R, j.E_star, j.shear_strength, j.type, j.gamma, j.alpha, j.beta)
 
 
 def surface_from_config(cfg):
+    """The summit-height distribution of a validated GW config (its ``[surface]`` section).
+
+    Returns
+    -------
+    Surface
+        kind, σ₁, σ₂ (or the exponential rate) and the summit density N per unit nominal area.
+    """
     from .junction import Surface
     s = cfg.surface
     return Surface(s.distribution, s.sigma1, s.sigma2, s.lam, s.density)
@@ -60,6 +74,21 @@ def _loglog_slope(x, y):
 
 
 def summarise(cfg, tab: dict) -> dict:
+    """Summary of a GW table: ranges, log–log slopes of A, F and μ against W, the law's coefficients.
+
+    Parameters
+    ----------
+    cfg : GWConfig
+        the validated config the table was computed from.
+    tab : dict
+        the table of :func:`compute` (arrays ``d``, ``A``, ``W``, ``F``, ``mu``).
+
+    Returns
+    -------
+    dict
+        ``n_points``, ``W_range``, ``mu_range``, ``slope_A_vs_W``, ``slope_F_vs_W``, ``slope_mu_vs_W``,
+        ``single_junction_slope_F_vs_W`` (γ/β), ``law`` and, for an exponential tail, the closed forms.
+    """
     W, A, F, mu = tab["W"], tab["A"], tab["F"], tab["mu"]
     ok = W > 0
     law = law_from_config(cfg)

@@ -55,6 +55,11 @@ class TensileContact(RuntimeError):
 
 @dataclass
 class ContactSolution:
+    """The solved base of one step, per base node: friction force ``f`` on the block, normal force ``N``
+    (compression > 0, 0 where lifted), tangential slip velocity ``v``, normal velocity ``vz``, ``state``
+    (-1/+1 slipping, 0 stuck, 2 lifted off), ``contact`` (True where the node touches the substrate),
+    and the Newton ``iterations`` taken. Forces per unit depth in E·H, velocities in √(E/ρ).
+    """
     f: np.ndarray        # tangential friction force on the block per node
     N: np.ndarray        # normal force per node (compression > 0; 0 where lifted)
     v: np.ndarray        # tangential slip velocity per node

@@ -29,6 +29,18 @@ class BandedCholesky:
         self.cb = sla.cholesky_banded(ab, lower=True, check_finite=False)
 
     def solve(self, b: np.ndarray) -> np.ndarray:
+        """Solve A x = b with the stored factor (LAPACK ``pbtrs``).
+
+        Parameters
+        ----------
+        b : numpy.ndarray
+            right-hand side, shape (n,) or (n, k).
+
+        Returns
+        -------
+        numpy.ndarray
+            x, the same shape as ``b``. Raises ``RuntimeError`` when LAPACK reports an error.
+        """
         # LAPACK pbtrs directly: scipy's cho_solve_banded wrapper costs ~10 µs a call, a
         # quarter of a whole solve on small meshes
         x, info = dpbtrs(self.cb, b, lower=1)
@@ -88,10 +100,18 @@ class BandedCholesky:
 
 
 class SparseLU:
+    """Sparse LU factor (SuperLU) of a matrix too wide in band for :class:`BandedCholesky`.
+
+    Parameters
+    ----------
+    A : scipy.sparse matrix
+        the square matrix to factorise (converted to CSC).
+    """
     def __init__(self, A: sp.spmatrix):
         self.lu = spla.splu(sp.csc_matrix(A), permc_spec="MMD_AT_PLUS_A")
 
     def solve(self, b: np.ndarray) -> np.ndarray:
+        """Solve A x = b with the stored LU factor; ``b`` of shape (n,) or (n, k), x the same shape."""
         return self.lu.solve(b)
 
 

@@ -63,18 +63,22 @@ class BlockOperators:
 
     @property
     def ndof(self) -> int:
+        """Number of degrees of freedom: two (u_x, u_z) per mesh node."""
         return self.K.shape[0]
 
     @property
     def x_dofs(self) -> np.ndarray:
+        """Indices of the u_x degrees of freedom, one per mesh node (node order of ``mesh.p``)."""
         return self.basis.nodal_dofs[0]
 
     @property
     def z_dofs(self) -> np.ndarray:
+        """Indices of the u_z degrees of freedom, one per mesh node (node order of ``mesh.p``)."""
         return self.basis.nodal_dofs[1]
 
     @property
     def points(self) -> np.ndarray:
+        """Node coordinates, shape (n_nodes, 2): (x, z) in units of H."""
         return self.mesh.p.T
 
     @property
@@ -112,6 +116,20 @@ def viscous_lame(eta1: float, eta2: float, form: str) -> tuple[float, float]:
 
 
 def mesh_divisions(L: float, H: float, element_size: float) -> tuple[int, int]:
+    """Elements along x and z for a block L × H meshed with squares of side about ``element_size``.
+
+    Parameters
+    ----------
+    L, H : float
+        block length and height (units of H).
+    element_size : float
+        target element side (units of H).
+
+    Returns
+    -------
+    tuple of int
+        (nx, nz), each the nearest integer to L/element_size, H/element_size and at least 1.
+    """
     nx = max(1, int(round(L / element_size)))
     nz = max(1, int(round(H / element_size)))
     return nx, nz

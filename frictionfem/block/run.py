@@ -45,6 +45,23 @@ def wave_ratio(cfg) -> float:
 
 
 def check_wave(cfg) -> None:
+    """Check the start-up stress wave against the frictional strength (``loading.wave_check``).
+
+    Parameters
+    ----------
+    cfg : Config
+        a validated block config.
+
+    Raises
+    ------
+    ConfigError
+        when ``loading.wave_check = "error"`` and :func:`wave_ratio` exceeds 0.1.
+
+    Warns
+    -----
+    WaveWarning
+        when ``loading.wave_check = "warn"`` (the default) and :func:`wave_ratio` exceeds 0.1.
+    """
     mode = cfg.loading.wave_check
     if mode == "off":
         return

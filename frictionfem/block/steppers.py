@@ -84,14 +84,17 @@ class Loading:
         return 2.0 * self.preload_time
 
     def pressure(self, t: float) -> float:
+        """Top pressure at time ``t``: P_ext times a smoothstep from 0 at t = 0 to 1 at ``preload_time`` (units of E)."""
         # the scalar smoothstep (numpy's costs ~10 µs a call, a tenth of a small step)
         q = min(max(t / self.preload_time, 0.0), 1.0)
         return self.P_ext * q * q * (3.0 - 2.0 * q)
 
     def U(self, t: float) -> float:
+        """Rod displacement at time ``t`` (units of H): zero until :attr:`t_push`, then the smooth velocity ramp to V."""
         return ramp_displacement(t - self.t_push, self.V, self.ramp_time)
 
     def Udot(self, t: float) -> float:
+        """Rod velocity at time ``t`` (units of √(E/ρ)): 0 before :attr:`t_push`, V · smoothstep over ``ramp_time``."""
         tau = t - self.t_push
         if tau <= 0.0:
             return 0.0
@@ -203,6 +206,18 @@ class ImplicitStepper:
         return a0, 1.0, 1.0 / a0
 
     def level(self, k: int) -> dict:
+        """The factorised step matrices of step size Δt = dt_max · 2⁻ᵏ (built once, then cached).
+
+        Parameters
+        ----------
+        k : int
+            level of the step-size ladder (0 is ``solver.dt_max``).
+
+        Returns
+        -------
+        dict
+            the factor of the system matrix, the base condensation and the coefficients of that step size.
+        """
         if k in self._cache:
             return self._cache[k]
         dt = self.dt_max * 2.0 ** (-k)
@@ -373,6 +388,25 @@ class ImplicitStepper:
                     sums={"f_sum": f_sum, "N_sum": N_sum, "max_slip_rate": vb_max})
 
     def run(self, t_end=math.inf):
+        """Advance from rest, yielding a :class:`StepState` after every accepted step.
+
+        Parameters
+        ----------
+        t_end : float
+            time at which to stop (units of H√(ρ/E)); by default the caller stops the iteration.
+
+        Yields
+        ------
+        StepState
+            t, U, u, v, the base state, F_T, Δt of each accepted step.
+
+        Raises
+        ------
+        frictionfem.block.interface.InterfaceNotConverged
+            when the base solve fails at the smallest step size.
+        frictionfem.block.interface.TensileContact
+            when a base node turns tensile under bilateral contact (the message names the place and time).
+        """
         ops, cfg = self.ops, self.cfg
         n = ops.ndof
         u = np.zeros(n)
@@ -490,6 +524,24 @@ class ExplicitStepper:
         self.n_substeps = 0
 
     def run(self, t_end=math.inf):
+        """Advance from rest in compiled chunks of about :attr:`record_dt`, yielding one :class:`StepState` per chunk.
+
+        Parameters
+        ----------
+        t_end : float
+            time at which to stop (units of H√(ρ/E)); by default the caller stops the iteration.
+
+        Yields
+        ------
+        StepState
+            the state at the end of each chunk, with in ``extra`` what the chunk saw (largest F_T,
+            nodes that slipped, whole base slipping).
+
+        Raises
+        ------
+        frictionfem.block.interface.TensileContact
+            when a base node turns tensile under bilateral contact.
+        """
         from ..friction import law_index
         from .explicit_kernel import explicit_chunk
         ops, cfg, L = self.ops, self.cfg, self.loading

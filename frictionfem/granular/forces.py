@@ -358,10 +358,12 @@ class NormalLaw:
 
     @property
     def code(self) -> int:
+        """Index of the law in :data:`NORMAL_LAWS`, as the compiled kernels take it."""
         return NORMAL_LAWS.index(self.name)
 
     @property
     def params(self) -> np.ndarray:
+        """Packed parameters for the kernels: [k, gamma, k2, S, no_attraction (1.0 or 0.0)], SI units."""
         return np.array([self.k, self.gamma, self.k2, self.S, 1.0 if self.no_attraction else 0.0])
 
     @property
@@ -371,6 +373,7 @@ class NormalLaw:
 
     @property
     def velocity_dependent(self) -> bool:
+        """True when the force depends on the overlap rate (a damped law with gamma > 0)."""
         return self.name in ("linear", "hertz_damped", "kuwabara_kono") and self.gamma > 0
 
     def force(self, xi, xidot=0.0, xi_max=None):
@@ -416,14 +419,17 @@ class TangentialLaw:
 
     @property
     def code(self) -> int:
+        """Index of the law in :data:`TANGENTIAL_LAWS`, as the compiled kernels take it."""
         return TANGENTIAL_LAWS.index(self.name)
 
     @property
     def params(self) -> np.ndarray:
+        """Packed parameters for the kernels: [mu, gamma_s, k_s, zeta0, cap_spring (1.0 or 0.0)], SI units."""
         return np.array([self.mu, self.gamma_s, self.k_s, self.zeta0, 1.0 if self.cap_spring else 0.0])
 
     @property
     def velocity_dependent(self) -> bool:
+        """True when the force depends on the tangential velocity directly (Coulomb and viscous laws)."""
         return self.name in ("coulomb", "viscous", "coulomb_viscous")
 
     def force(self, vs=0.0, fn=0.0, zeta=0.0, wb_state=None):
@@ -485,6 +491,7 @@ def walton_braun_law(k1: float, k2: float | None = None, S: float = 0.0) -> Norm
 
 
 def no_friction() -> TangentialLaw:
+    """The frictionless tangential law (``"none"``): F_s = 0."""
     return TangentialLaw("none")
 
 

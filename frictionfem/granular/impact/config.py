@@ -110,6 +110,14 @@ def _linear_stiffness(nrm: dict, m_eff: float):
 
 
 def grains_from_config(cfg):
+    """The two grains of a validated impact config (its ``[grains]`` section).
+
+    Returns
+    -------
+    frictionfem.granular.impact.model.Grains
+        radius [m], mass [kg] and the moment-of-inertia kind; raises ``ValueError`` for a
+        non-positive radius or mass or an unknown inertia kind.
+    """
     from .model import Grains
     g = cfg.grains
     return Grains(g.radius, g.mass, g.inertia)

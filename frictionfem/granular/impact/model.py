@@ -49,10 +49,12 @@ class Grains:
 
     @property
     def m_eff(self) -> float:
+        """Reduced mass of the two equal grains, m/2 [kg]."""
         return reduced_mass(self.mass)
 
     @property
     def moment(self) -> float:
+        """Moment of inertia of one grain about its centre [kg m²] (sphere, shell, …: ``inertia``)."""
         return moment_of_inertia(self.mass, self.radius, self.inertia)
 
 

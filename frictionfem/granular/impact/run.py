@@ -76,6 +76,19 @@ def coulomb_threshold_fit(psi_i, psi_f, min_psi_f: float = 0.05):
 
 
 def summarise(res: dict) -> dict:
+    """Summary of the impacts computed by :func:`compute`: the laws, grains and the measured coefficients.
+
+    Parameters
+    ----------
+    res : dict
+        what :func:`compute` returned (the laws, the grains, the normal and oblique sweeps).
+
+    Returns
+    -------
+    dict
+        the laws and grains, e_n and t_n over the velocity range against the closed forms, the
+        oblique-impact fit (Coulomb threshold) and the log–log slopes; written as ``summary.json``.
+    """
     from .. import theory as th
     normal, tangential = res["laws"]
     g = res["grains"]

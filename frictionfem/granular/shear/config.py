@@ -137,6 +137,14 @@ validate, load_config, apply_overrides, describe = SCHEMA.api()
 
 
 def laws_from_config(cfg) -> "_sh.Laws":
+    """The contact laws of a validated shear config (its ``[contact]`` section).
+
+    Returns
+    -------
+    frictionfem.granular.shear.model.Laws
+        the normal law, stiffness, damping and tangential law the DEM kernel takes; raises
+        ``ValueError`` for a law the DEM does not support.
+    """
     c = cfg.contact
     return _sh.make_laws(normal=c.normal, k_n=c.k_n, e_n=c.e_n, damping=c.damping, tangential=c.tangential,
                          mu=c.mu, ks_over_kn=c.ks_over_kn, gamma_s=c.gamma_s, no_attraction=c.no_attraction,

@@ -455,6 +455,7 @@ class Laws:
 
     @property
     def ncode(self) -> int:
+        """Index of the normal law in :data:`frictionfem.granular.forces.NORMAL_LAWS`."""
         return _f.NORMAL_LAWS.index(self.normal_name)
 
     @property
@@ -466,6 +467,7 @@ class Laws:
         return np.array([self.k, self.damping])
 
     def npar(self) -> np.ndarray:
+        """Packed normal-law parameters for the kernel (those of :class:`frictionfem.granular.forces.NormalLaw`)."""
         if self.normal_name == "linear":
             law = _f.linear(self.k, 0.0, self.no_attraction)
         else:
@@ -553,13 +555,16 @@ class Cell:
 
     @property
     def N(self) -> int:
+        """Number of grains: free grains, bottom-wall grains and plate grains."""
         return self.x.size
 
     @property
     def n_plate(self) -> int:
+        """Number of grains glued to the top plate."""
         return self.N - self.n_free - self.n_bottom
 
     def copy(self) -> "Cell":
+        """A deep copy of the cell (every array copied), e.g. to restart from a packed state."""
         c = Cell(self.Lx, self.x.copy(), self.y.copy(), self.r.copy(), self.m.copy(), self.n_free, self.n_bottom,
                  self.vx.copy(), self.vy.copy(), self.w.copy(), self.bx.copy(), self.by.copy(), self.has_plate,
                  self.plate.copy(), self.plate_mass, self.W, self.k, self.v, self.gravity)
@@ -697,6 +702,7 @@ class Simulation:
 
     @property
     def time(self) -> float:
+        """Simulated time: steps taken times Δt (simulation units)."""
         return self.step * self.dt
 
     def set_drive(self, k: float | None = None, v: float | None = None, W: float | None = None,
@@ -742,9 +748,11 @@ class Simulation:
 
     @property
     def n_rebuilds(self) -> int:
+        """How many times the neighbour list has been rebuilt."""
         return int(self.counters[1])
 
     def kinetic_energy(self) -> float:
+        """Translational kinetic energy of the free grains, ½ Σ m v² (simulation units)."""
         c = self.cell
         f = slice(0, c.n_free)
         return float(0.5 * np.sum(c.m[f] * (c.vx[f] ** 2 + c.vy[f] ** 2))

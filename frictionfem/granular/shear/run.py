@@ -131,6 +131,22 @@ def analyse(rec: dict, cfg, plate_mass: float) -> dict:
 
 
 def summarise(cfg, res: dict, an: dict) -> dict:
+    """Summary of a shear run: the cell, the slip-event fits (β′), the friction averages, the momentum balance.
+
+    Parameters
+    ----------
+    cfg : ShearConfig
+        the validated config of the run.
+    res : dict
+        what :func:`simulate` returned (the cell and the recorded shear series).
+    an : dict
+        what :func:`analyse` returned.
+
+    Returns
+    -------
+    dict
+        written as ``summary.json`` by :func:`run_shear`.
+    """
     cell = res["cell"]
     rec = res["shear"]
     fit = {k: dict(f) for k, f in an["fits"].items()}
@@ -162,6 +178,7 @@ def _fig(h=4.5, w=6.5, rows=1):
 
 
 def save_fig(fig, path) -> None:
+    """Write a matplotlib figure as a PNG at 130 dpi (atomically, through :func:`frictionfem.io.plots.save_png`)."""
     from ...io.plots import save_png
     save_png(fig, path, dpi=130)
 
@@ -239,6 +256,7 @@ def _plots(cfg, res, an, run_dir: Path) -> None:
 
 # ----------------------------------------------------------------------------- run folder
 def write_tables(run_dir: Path, rec: dict | None, an: dict) -> None:
+    """Write ``series.csv`` (the recorded F_fric(t), plate position, …; when ``rec`` is given), ``events.csv`` (one row per slip event) and ``pdf.csv`` (the log-binned P(S) of each size measure) into ``run_dir``."""
     from ...io import rundir
     if rec is not None:
         rundir.write_csv_atomic(run_dir / "series.csv", rec)
