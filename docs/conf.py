@@ -80,7 +80,7 @@ autodoc_default_options = {
 autodoc_typehints = "signature"
 autodoc_typehints_format = "short"
 autodoc_preserve_defaults = False
-autodoc_class_signature = "separated"
+autodoc_class_signature = "mixed"
 autodoc_inherit_docstrings = True
 napoleon_numpy_docstring = True
 napoleon_google_docstring = False
@@ -136,9 +136,14 @@ def _prepare(app, what, name, obj, options, lines):
 
     * absolute values are written |v| (never an RST substitution): escape the bars;
     * an attribute or property docstring whose first line is "Some words: meaning" is prose, not
-      napoleon's "type: meaning" (whose type would become a cross-reference): its colon becomes a dash.
+      napoleon's "type: meaning" (whose type would become a cross-reference): its colon becomes a dash;
+    * a section underline (``----``) shorter than its title is lengthened to it.
     """
     for i, line in enumerate(lines):
+        if i and len(set(line.strip())) == 1 and line.strip()[0] in "-=~^" and len(line.strip()) >= 3:
+            title = lines[i - 1].rstrip()
+            if title.strip() and len(line.rstrip()) < len(title):
+                lines[i] = line.strip()[0] * len(title)
         stripped = line.strip()
         if "|" in line and not (stripped.startswith("|") and stripped.endswith("|")) and not stripped.startswith("+"):
             lines[i] = _ABS.sub(r"\\|\1\\|", line)
@@ -157,6 +162,9 @@ def _resolve_short(app, env, node, contnode):
     if not target or target.startswith("frictionfem."):
         return None
     dom = env.get_domain("py")
+    module = node.get("py:module")
+    if module and target.isupper() and module in sys.modules and hasattr(sys.modules[module], target):
+        return contnode     # an undocumented constant of the module itself: shown as code, not linked
     cands = [n for n in dom.objects if n.endswith("." + target)]
     kinds = {"meth": ("method",), "func": ("function",), "class": ("class", "exception"),
              "exc": ("exception",), "data": ("data",), "attr": ("attribute", "property")}.get(node.get("reftype"))
