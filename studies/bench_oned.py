@@ -3,7 +3,8 @@ Python loop, in the same process.
 
     python studies/bench_oned.py --quick     # ~1-2 min: one ratio, the study's extreme loads
     python studies/bench_oned.py             # the issue's runs (P = 0.008, 0.064, 3 cycles, 201 nodes)
-                                             # on both paths, and every load of studies/law_oned.py
+                                             # on both paths; every load (P L^2) of studies/law_oned.py
+                                             # at L = 8 and the largest at every L, compiled, 400 nodes
 
 Prints, per case, the wall time of each path, the ratio python/numba (same process, compiled code
 warmed up first: the compile time is printed on its own) and whether μ_M of every cycle agrees.
@@ -76,7 +77,10 @@ def main(argv=None):
         for P in (0.008, 0.064):
             ratios.append(compare(f"issue run: P={P}, L=4, 201 nodes, 3 cycles", [f"loading.P_ext={P}"]))
         ratios.append(compare("P=0.064, L=4, 400 nodes, 3 cycles", ["loading.P_ext=0.064", f"oned.n_nodes={N_NODES}"]))
-        cases = [(prof, L, pl2) for prof in PROFILES for L in LENGTHS for pl2 in PL2]
+        # every load of the study (P L^2 sets the run length; the per-step cost is the node count's),
+        # at L = 8, and the largest load at every L
+        cases = [(prof, 8.0, pl2) for prof in PROFILES for pl2 in PL2]
+        cases += [(prof, L, PL2[-1]) for prof in PROFILES for L in LENGTHS if L != 8.0]
     for prof, L, pl2 in cases:
         tn = compiled_only(f"study load: {prof}, L={L:g}, P L^2={pl2:.3g}, 3 cycles",
                            load_sets(prof, L, pl2, n_slip=3) + [f"oned.n_nodes={N_NODES}"])

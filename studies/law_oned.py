@@ -47,15 +47,18 @@ PL2 = tuple(float(x) for x in np.geomspace(0.03, 3.0, 17))
 N_NODES = 400
 N_SLIP = 6
 PROFILES = ("uniform", "moment")
-QUICK = {"lengths": (4.0, 8.0), "pl2": (0.35, 0.8, 1.8), "n_nodes": 101, "n_slip": 3}
+QUICK = {"lengths": (4.0, 8.0), "pl2": (0.6, 1.2, 2.4), "n_nodes": 101, "n_slip": 3}
 COLLAPSE_VARS = ("F_N", "P_ext", "L/ell_c", "F_N*L", "P_ext*L^2")
 
 
 def load_sets(profile: str, L: float, pl2: float, n_slip: int = N_SLIP, n_nodes: int = N_NODES,
               dt_max: float | None = None) -> list[str]:
     """The ``--set`` overrides of one study point (P_ext = pl2 / L^2)."""
+    # U_max: 4x the rod travel of n_slip full reloads from zero force to mu_S F_N (mu_S P L^2/E'H each);
+    # a sheet that keeps sliding (no end to a bulk event) stops there instead of running for ever
+    u_max = max(0.2, 4.0 * n_slip * 0.38 * pl2 / (1.0 / (1.0 - 0.34 ** 2)))
     s = [f"geometry.L={L!r}", f"loading.P_ext={pl2 / L ** 2!r}", f"oned.pressure_profile={profile}",
-         f"loading.n_slip_events={n_slip}", f"oned.n_nodes={n_nodes}", "loading.U_max=1000.0",
+         f"loading.n_slip_events={n_slip}", f"oned.n_nodes={n_nodes}", f"loading.U_max={u_max!r}",
          "solver.max_steps=20000000", "output.plots=false", "output.interface_every=100000"]
     if dt_max is not None:
         s.append(f"solver.dt_max={dt_max!r}")
@@ -93,22 +96,42 @@ def theory_columns(P, L, pr) -> dict:
     from frictionfem.oned import theory
     out = {}
     if hasattr(theory, "mu_M_theory_bound"):
-        val, why = theory.mu_M_theory_bound(P, L, pr)
-        out["mu_M_theory"], out["mu_M_theory_bound"] = float(val), why or ""
+        val, bound, _why = theory.mu_M_theory_bound(P, L, pr)
+        out["mu_M_theory"], out["mu_M_theory_bound"] = float(val), bound or ""
     return out
 
 
-def run_grid(points, jobs: int, desc: str) -> list[dict]:
+def _key(profile, L, pl2, n_slip, n_nodes, dt_max=None):
+    return f"{profile}|{float(L)!r}|{float(pl2)!r}|{int(n_slip)}|{int(n_nodes)}|{dt_max!r}"
+
+
+def run_grid(points, jobs: int, desc: str, journal: Path | None = None) -> list[dict]:
+    """Run the points (joblib, ``jobs`` workers, the expensive ones first) with a tqdm bar; every
+    finished row is appended to ``journal`` (JSON lines) and points already there are not rerun."""
     from joblib import Parallel, delayed
     from tqdm import tqdm
-    # the expensive points first, so that two workers finish together
-    cost = [p[2] * p[3] * p[4] / (p[5] if len(p) > 5 and p[5] else 0.05) for p in points]
-    order = sorted(range(len(points)), key=lambda i: -cost[i])
-    rows = [None] * len(points)
-    gen = Parallel(n_jobs=jobs, return_as="generator")(delayed(run_point)(*points[i]) for i in order)
-    for i, row in zip(order, tqdm(gen, total=len(points), desc=desc, file=sys.stderr)):
-        rows[i] = row
-    return rows
+    done = {}
+    if journal is not None and journal.is_file():
+        for line in journal.read_text().splitlines():
+            if line.strip():
+                r = json.loads(line)
+                done[r["key"]] = r
+    todo = [p for p in points if _key(*p) not in done]
+    cost = [p[2] * p[3] * p[4] / (p[5] if len(p) > 5 and p[5] else 0.05) for p in todo]
+    order = sorted(range(len(todo)), key=lambda i: -cost[i])
+    gen = Parallel(n_jobs=jobs, return_as="generator_unordered")(delayed(_run_keyed)(*todo[i]) for i in order)
+    for row in tqdm(gen, total=len(todo), desc=desc, file=sys.stderr):
+        done[row["key"]] = row
+        if journal is not None:
+            with open(journal, "a") as f:
+                f.write(json.dumps(row) + "\n")
+    return [done[_key(*p)] for p in points]
+
+
+def _run_keyed(*p) -> dict:
+    row = run_point(*p)
+    row["key"] = _key(*p)
+    return row
 
 
 def write_csv(rows, path: Path):
@@ -119,6 +142,21 @@ def write_csv(rows, path: Path):
         w = csv.DictWriter(f, keys)
         w.writeheader()
         w.writerows(rows)
+
+
+def read_rows(path: Path) -> list[dict]:
+    rows = []
+    with open(path, newline="") as f:
+        for r in csv.DictReader(f):
+            for k, v in r.items():
+                if k in ("profile", "status", "stop_reason", "mu_M_cycles", "mu_M_theory_bound"):
+                    continue
+                try:
+                    r[k] = float(v)
+                except (TypeError, ValueError):
+                    pass
+            rows.append(r)
+    return rows
 
 
 def fits(rows) -> list[dict]:
@@ -181,10 +219,13 @@ def plot(rows, fit_groups, path: Path):
                 ax.plot(xx, g["C"] * xx ** g["a"], "-", color=col)
                 lab += f": a = {g['a']:.3f} [{g['a_ci'][0]:.3f}, {g['a_ci'][1]:.3f}]"
             ax.plot([], [], "o-", color=col, label=lab)
-        F_all = np.array([r["F_N"] for r in rows if r["profile"] == prof])
-        if F_all.size:
-            xx = np.geomspace(F_all.min(), F_all.max(), 10)
-            ax.plot(xx, 0.05 * (xx / xx[0]) ** (-1 / 3), "k:", lw=1, label=r"slope $-1/3$")
+        pts = [(r["F_N"], r["mu_M_steady"] - r["mu_K"]) for r in rows
+               if r["profile"] == prof and r["status"] == "ok" and r["ell_c_theory"] < r["L"] / 2]
+        if pts:
+            F0 = float(np.exp(np.mean(np.log([q[0] for q in pts]))))
+            d0 = float(np.exp(np.mean(np.log([q[1] for q in pts]))))
+            xx = np.geomspace(min(q[0] for q in pts), max(q[0] for q in pts), 10)
+            ax.plot(xx, 0.8 * d0 * (xx / F0) ** (-1 / 3), "k:", lw=1, label=r"slope $-1/3$ (reference)")
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xlabel(r"$F_N = P_{ext} L$")
@@ -196,12 +237,12 @@ def plot(rows, fit_groups, path: Path):
     plt.close(fig)
 
 
-def convergence(profiles, L, pl2s, n_slip, n_nodes, jobs, base_rows) -> list[dict]:
+def convergence(profiles, L, pl2s, n_slip, n_nodes, jobs, base_rows, journal=None) -> list[dict]:
     """mu_M_steady at (dx, dt_max) against (dx/2, dt_max/2)."""
     from frictionfem.oned.config import load_config
     dt0 = load_config(MODEL).solver.dt_max
     pts = [(prof, L, pl2, n_slip, 2 * (n_nodes - 1) + 1, dt0 / 2) for prof in profiles for pl2 in pl2s]
-    fine = run_grid(pts, jobs, "convergence")
+    fine = run_grid(pts, jobs, "convergence", journal)
     out = []
     for p, fr in zip(pts, fine):
         br = next(r for r in base_rows if r["profile"] == p[0] and r["L"] == L and abs(r["P_ext_L2"] - p[2]) < 1e-12)
@@ -215,12 +256,35 @@ def convergence(profiles, L, pl2s, n_slip, n_nodes, jobs, base_rows) -> list[dic
     return out
 
 
+def route_table(rows) -> list[dict]:
+    """Per point: the effective length ell_eff that the adiabatic force balance needs for the measured
+    mu_M_steady (F_T(ell_eff) = mu_M_steady F_N, after-slip state), against the linear theory's
+    ell_c and the Airy length of the linear profile (docs/oned.md §3, with the sheet's L)."""
+    from frictionfem.oned import theory
+    from frictionfem.oned.config import load_config
+    out = []
+    for r in rows:
+        if r["status"] != "ok":
+            continue
+        cfg = load_config(MODEL, load_sets(r["profile"], r["L"], r["P_ext_L2"], 1, 11))
+        pr = dict(theory.params_from_config(cfg), initial_stress="kinetic")
+        P, L = r["P_ext"], r["L"]
+        ell_eff = float(theory.adiabatic_ell(r["mu_M_steady"] * P * L, P, L, pr))
+        ell_a = float(theory.ell_c_closed_form(P, L, dict(pr, profile="linear")))
+        out.append({"profile": r["profile"], "L": L, "P_ext": P, "F_N": P * L, "ell_c": r["ell_c_theory"],
+                    "ell_eff": ell_eff, "ell_airy": ell_a, "eff_over_airy": ell_eff / ell_a,
+                    "eff_over_ell_c": ell_eff / r["ell_c_theory"], "in_range": r["ell_c_theory"] < L / 2})
+    return out
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--quick", action="store_true", help="CI size: 2 lengths x 3 loads x 2 profiles, 101 nodes")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--lengths", type=float, nargs="*", default=None)
+    ap.add_argument("--analyse", action="store_true",
+                    help="no runs: re-read --out/results.csv, recompute the theory columns, fits, collapse, figure")
     a = ap.parse_args(argv)
     a.out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
@@ -230,9 +294,19 @@ def main(argv=None):
         Ls, pl2s, nn, ns = LENGTHS, PL2, N_NODES, N_SLIP
     if a.lengths:
         Ls = tuple(a.lengths)
-    points = [(prof, L, pl2, ns, nn) for prof in PROFILES for L in Ls for pl2 in pl2s]
-    rows = run_grid(points, a.jobs, "law study")
-    write_csv(rows, a.out / "results.csv")
+    if a.analyse:
+        rows = read_rows(a.out / "results.csv")
+        for r in rows:
+            from frictionfem.oned import theory
+            from frictionfem.oned.config import load_config
+            cfg = load_config(MODEL, load_sets(r["profile"], r["L"], r["P_ext_L2"], 1, 11))
+            pr = dict(theory.params_from_config(cfg), initial_stress="kinetic")
+            r.update(theory_columns(r["P_ext"], r["L"], pr))
+        write_csv(rows, a.out / "results.csv")
+    else:
+        points = [(prof, L, pl2, ns, nn) for prof in PROFILES for L in Ls for pl2 in pl2s]
+        rows = run_grid(points, a.jobs, "law study", a.out / "rows.jsonl")
+        write_csv(rows, a.out / "results.csv")
     fg = fits(rows)
     (a.out / "fits.json").write_text(json.dumps(fg, indent=1, default=str) + "\n")
     col = collapse(rows)
@@ -260,10 +334,34 @@ def main(argv=None):
                 err = np.array([(r["mu_M_theory"] - r["mu_M_steady"]) / r["mu_M_steady"] for r in rr])
                 print(f"  {prof:8s} max |error| {np.max(np.abs(err)) * 100:.2f} %, rms {np.sqrt(np.mean(err ** 2)) * 100:.2f} % "
                       f"(n = {len(rr)})")
+                for L in Ls:
+                    q = sorted([r for r in rr if r["L"] == L], key=lambda r: r["F_N"])
+                    if q:
+                        print(f"    L={L:4g}: error in % at F_N = " + ", ".join(
+                            f"{r['F_N']:.3g}: {(r['mu_M_theory'] - r['mu_M_steady']) / r['mu_M_steady'] * 100:+.1f}"
+                            for r in q))
+                lin = np.array([(r["mu_M_linear_theory"] - r["mu_M_steady"]) / r["mu_M_steady"] for r in rr])
+                print(f"    the linear theory (a bound): error {lin.min() * 100:+.1f} % to {lin.max() * 100:+.1f} %; "
+                      f"below the numerics at {int(np.sum(lin < 0))} of {lin.size} points")
+    rt = route_table(rows)
+    (a.out / "routes.json").write_text(json.dumps(rt, indent=1) + "\n")
+    print("\nell_eff (adiabatic length for the measured mu_M_steady) over the Airy length and over ell_c, "
+          "points with ell_c < L/2:")
+    for prof in PROFILES:
+        for L in Ls:
+            q = [e for e in rt if e["profile"] == prof and e["L"] == L and e["in_range"]]
+            if q:
+                ra = np.array([e["eff_over_airy"] for e in q])
+                rc = np.array([e["eff_over_ell_c"] for e in q])
+                print(f"  {prof:8s} L={L:4g}: ell_eff/ell_airy {ra.min():.3f}-{ra.max():.3f} (mean {ra.mean():.3f}); "
+                      f"ell_eff/ell_c {rc.min():.3f}-{rc.max():.3f} (mean {rc.mean():.3f}); n = {len(q)}")
     # resolution: halve dx and dt_max at three loads of the middle length (quick: one load)
     Lc = Ls[len(Ls) // 2] if not a.quick else Ls[0]
-    cl = (pl2s[0],) if a.quick else (pl2s[len(pl2s) // 2], pl2s[-4], pl2s[-1])
-    conv = convergence(PROFILES, Lc, cl, ns, nn, a.jobs, rows)
+    cl = (pl2s[0],) if a.quick else (pl2s[len(pl2s) // 2], pl2s[-1])
+    if a.analyse:
+        conv = json.loads((a.out / "convergence.json").read_text()) if (a.out / "convergence.json").is_file() else []
+    else:
+        conv = convergence(("uniform",) if a.quick else PROFILES, Lc, cl, ns, nn, a.jobs, rows, a.out / "rows.jsonl")
     (a.out / "convergence.json").write_text(json.dumps(conv, indent=1) + "\n")
     print("\nresolution: mu_M_steady at (dx, dt_max) and at (dx/2, dt_max/2):")
     for c in conv:

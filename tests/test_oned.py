@@ -51,22 +51,31 @@ def test_mu_M_theory_never_leaves_the_physical_range():
     """μ_M_theory stays in [μ_K, μ_S] and names the bound it hits.  Exact limits: the virgin linear
     theory is μ_S·ℓ_c/L in the adiabatic limit (V → 0), so it falls below μ_K exactly when
     ℓ_c < L·μ_K/μ_S (closed-form ℓ_c); there the bound is μ_K, elsewhere the formula itself.  The
-    issue's case: the default model at P = 0.064 (formula 0.093 < μ_K = 0.1)."""
+    issue's case: the default model at P = 0.064 (linear formula 0.093 < μ_K = 0.1)."""
     pr = dict(T.params_from_config(_cfg()), V=0.0)
     L = 4.0
     for P in np.geomspace(0.002, 0.3, 9):
         raw = float(T.mu_M(P, L, pr, criterion="energy", n=200))
         lc = float(T.ell_c_closed_form(P, L, pr))
         assert raw == pytest.approx(0.38 * min(lc, L) / L, rel=5e-3)     # μ_S ℓ_c/L
-        val, bound, why = T.mu_M_theory_bound(P, L, pr, criterion="energy", n=200)
+        val, bound, why = T.bound_mu_M(raw, pr)
         assert 0.1 <= val <= 0.38
         if lc < L * 0.1 / 0.38 * 0.99:
             assert bound == "mu_K" and val == 0.1 and "mu_K" in why
         elif lc > L * 0.1 / 0.38 * 1.01:
             assert bound is None and why is None and val == raw
+    # what a run reports, over loads, lengths, profiles and initial states
+    for prof in ("uniform", "moment"):
+        for init in ("none", "kinetic"):
+            q = T.params_from_config(_cfg(oned__pressure_profile=prof, oned__initial_stress=init))
+            for P in (0.002, 0.02, 0.2, 0.6):
+                for L in (2.0, 16.0):
+                    val, bound, why = T.mu_M_theory_bound(P, L, q)
+                    assert 0.1 <= val <= 0.38 and (bound is None) == (why is None), (prof, init, P, L, val)
     pr = T.params_from_config(load_config(MODEL, ["loading.P_ext=0.064"]))
     assert float(T.mu_M(0.064, 4.0, pr)) < 0.1
-    assert T.mu_M_theory_bound(0.064, 4.0, pr)[:2] == (0.1, "mu_K")
+    assert T.bound_mu_M(float(T.mu_M(0.064, 4.0, pr)), pr)[:2] == (0.1, "mu_K")
+    assert T.mu_M_theory_bound(0.064, 4.0, pr)[0] >= 0.1
     assert T.bound_mu_M(0.5, pr)[:2] == (0.38, "mu_S") and T.bound_mu_M(math.nan, pr)[1] == "nan"
 
 

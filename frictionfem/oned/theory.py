@@ -31,7 +31,7 @@ from ..friction import dmu, mu, weakening_rate
 
 __all__ = ["sheet_modulus", "sheet_viscosity", "params_from_config", "profile_coeffs", "adiabatic_FT",
            "adiabatic_ell", "ell_c", "ell_c_closed_form", "mu_M", "airy_dirichlet_zero", "bound_mu_M",
-           "mu_M_theory_bound", "BOUND_REASONS"]
+           "mu_M_theory_bound", "BOUND_REASONS", "ell_front", "mu_M_past_ell_c", "KAPPA_AIRY", "KAPPA_ELL_C"]
 
 
 # --------------------------------------------------------------------------- material
@@ -255,5 +255,45 @@ def bound_mu_M(value: float, params: dict):
 def mu_M_theory_bound(P: float, L: float, params: dict, criterion: str = "dynamic", n: int = 60):
     """The theory's μ_M for one load, never outside [μ_K, μ_S]: returns (μ_M, bound, why), with
     bound = "mu_K" / "mu_S" when the formula left the range (μ_M is then that bound) and None
-    otherwise (why: :data:`BOUND_REASONS`).  The formula: :func:`mu_M` (the linear theory)."""
-    return bound_mu_M(float(mu_M(float(P), float(L), params, criterion, n)), params)
+    otherwise (why: :data:`BOUND_REASONS`).  The formula: :func:`mu_M_past_ell_c` (the steady
+    cycles; = the linear theory's F_T(L)/F_N where ℓ_c ≥ L)."""
+    return bound_mu_M(float(mu_M_past_ell_c(float(P), float(L), params, criterion=criterion, n=n)), params)
+
+
+# --------------------------------------------------------------------------- past ℓ_c
+#: route "airy": the precursor length at which the fast front runs through, in units of the Airy
+#: length ξ₁(η'H v_c L/(2(μ_S − μ_K)P))^{1/3} (docs/oned.md §3b).  Measured, not derived: the
+#: geometric mean of ℓ_eff/ℓ_Airy over the 9 points with ℓ_c < L/2 at L = 16, uniform pressure, of
+#: ``python studies/law_oned.py`` (steady cycles, 400 nodes); the other lengths test it
+KAPPA_AIRY = 1.8106
+#: route "ell_c": the same in units of the linear ℓ_c (measured the same way, not derived)
+KAPPA_ELL_C = 2.7463
+ROUTES = ("airy", "ell_c", "linear")
+
+
+def ell_front(P, L, params: dict, route: str = "airy", criterion: str = "dynamic", n: int = 60):
+    """ℓ_f: the precursor length when the fast front runs through (steady cycles), by ``route``:
+    ``airy``: KAPPA_AIRY × the Airy length of docs/oned.md §3 with the sheet's L; ``ell_c``:
+    KAPPA_ELL_C × ℓ_c; ``linear``: ℓ_c itself.  Never below ℓ_c, never above L."""
+    P = float(P)
+    L = float(L)
+    lc = float(ell_c(P, L, params, criterion, n))
+    if lc >= L:
+        return L
+    if route == "airy":
+        lf = KAPPA_AIRY * float(ell_c_closed_form(P, L, dict(params, profile="linear")))
+    elif route == "ell_c":
+        lf = KAPPA_ELL_C * lc
+    elif route == "linear":
+        lf = lc
+    else:
+        raise ValueError(f"route must be one of {ROUTES}, got {route!r}")
+    return min(max(lf, lc), L)
+
+
+def mu_M_past_ell_c(P, L, params: dict, route: str = "airy", criterion: str = "dynamic", n: int = 60):
+    """μ_M of the steady (after-slip) cycles: F_T(ℓ_f)/F_N in the after-slip state (τ = μ_K p ahead
+    of the front), ℓ_f = :func:`ell_front`.  Where ℓ_c ≥ L this is the linear theory's F_T(L)/F_N."""
+    pr = dict(params, initial_stress="kinetic")
+    lf = ell_front(P, L, params, route, criterion, n)
+    return float(adiabatic_FT(lf, float(P), float(L), pr)) / (float(P) * float(L))
