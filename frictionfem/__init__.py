@@ -15,7 +15,25 @@ __version__ = "0.1.0"
 
 
 def simulate(config, out=None, force=False, progress=False):
-    """Run the 2D block model; see :func:`frictionfem.block.run.simulate`."""
+    """Run the 2D block model and return its :class:`~frictionfem.result.Result`.
+
+    Parameters
+    ----------
+    config : Config
+        a validated block config (:func:`load_config`).
+    out : path or None
+        run folder to write; ``None`` writes nothing.
+    force : bool
+        write into an existing non-empty run folder.
+    progress : bool
+        show a progress bar of the bulk slips.
+
+    Returns
+    -------
+    Result
+        summary, history, base x–t arrays and run folder; see :func:`frictionfem.block.run.simulate`,
+        which this calls, for the contents and the exceptions it raises.
+    """
     from .block.run import simulate as _simulate
     return _simulate(config, out=out, force=force, progress=progress)
 

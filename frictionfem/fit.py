@@ -88,8 +88,31 @@ def power_fit(x, y, y0: float | None = None, sigma=None, n_boot: int = 1000, see
               ci: float = 0.95) -> dict:
     """Fit y = y0 + C x^a.  ``y0=None`` fits it (free); ``sigma`` (std. errors of y) weights the fit.
 
-    Returns a dict: a, a_ci [lo, hi] (bootstrap percentile), a_se (least squares), C, y0, y0_free, r2,
-    n, n_boot_ok, weighted.
+    Parameters
+    ----------
+    x, y : array-like
+        the data, x > 0 and y > y0.
+    y0 : float or None
+        the fixed offset (e.g. μ_K), or ``None`` to fit it.
+    sigma : array-like or None
+        standard errors of y (weights 1/σ² of the log-log fit).
+    n_boot : int
+        bootstrap resamples (pairs) for the CI of a.
+    seed : int
+        seed of the bootstrap.
+    ci : float
+        level of the percentile CI.
+
+    Returns
+    -------
+    dict
+        a, a_ci [lo, hi] (bootstrap percentile; NaN when fewer than 20 resamples could be fitted),
+        a_se (least squares), C, y0, y0_free, r2, n, n_boot_ok, weighted.
+
+    Raises
+    ------
+    FitError
+        when y - y0 is not positive at every point or there are too few points.
     """
     x, y = np.asarray(x, float), np.asarray(y, float)
     sig = None if sigma is None else np.asarray(sigma, float)
@@ -165,7 +188,41 @@ def select_range(rows: Sequence[dict], x: str, xmin=None, xmax=None, ell: str = 
 def fit_rows(rows: Sequence[dict], x: str = "F_N", y: str = "mu_M_steady", by: str | None = None,
              y0: str | float = "mu_K", xmin=None, xmax=None, ell: str = "ell_c", weighted: bool | None = None,
              n_boot: int = 1000, seed: int = 0) -> dict:
-    """Fit every group of result rows (only status == ok and finite y); see the module docstring."""
+    """Fit every group of result rows (only status == ok and finite y); see the module docstring.
+
+    Parameters
+    ----------
+    rows : sequence of dict
+        result rows (:func:`frictionfem.sweep.read_results`, ``SweepResult.rows``).
+    x, y : str
+        the columns of the fit y = y0 + C x^a (e.g. ``"F_N"``, ``"mu_M_steady"``).
+    by : str or None
+        a column to group by (e.g. ``"geometry.L"``): one fit per value.
+    y0 : str or float
+        ``"mu_K"`` (a column, constant per group), ``"free"`` or a number.
+    xmin, xmax : float or None
+        an explicit range of x; otherwise the range rule ``ell < L/2``.
+    ell : str
+        the front-length column of the range rule (``"ell_c"``, ``"ell_c_two_line"``, …).
+    weighted : bool or None
+        weight by the ``<y>_stderr`` column; ``None`` when every point in range has one.
+    n_boot, seed : int
+        bootstrap resamples and seed (:func:`power_fit`).
+
+    Returns
+    -------
+    dict
+        ``x``, ``y``, ``by``, ``y0``, ``ell``, ``model`` and ``groups``: per group ``group``,
+        ``status`` (``"ok"`` or ``"failed"`` with ``error``), ``range`` (rule, x range, points
+        used), ``points`` (x, y, in_range, stderr), the :func:`power_fit` results (a, a_ci, C,
+        r2, …) and ``local_slopes``.
+
+    Raises
+    ------
+    FitError
+        when no row is finished, a column is unknown, or ``y0`` is neither ``"free"``, a number
+        nor a column. A group with too few points in range is reported as failed instead.
+    """
     rows = [r for r in rows if r.get("status", "ok") in ("ok", "")]
     if not rows:
         raise FitError("no finished (status ok) points")

@@ -178,7 +178,31 @@ def _resolve_base(base: str, origin_dir: Path) -> Path:
 
 
 def sweep_from_dict(data: Mapping[str, Any], origin: str | Path = "<sweep>", base_dir: Path | None = None) -> Sweep:
-    """Validate a parsed sweep file and resolve (and validate) every point's configuration."""
+    """Validate a parsed sweep file and resolve (and validate) every point's configuration.
+
+    Parameters
+    ----------
+    data : mapping
+        what a sweep TOML holds: ``base`` (model file), ``kind`` (``"block"`` or ``"oned"``),
+        optional ``out``, ``description``, ``set`` (fixed overrides ``{"section.key": value}``)
+        and either ``grid`` (``{"section.key": [values]}``, Cartesian product) or ``points``
+        (a list of ``{"section.key": value}``).
+    origin : str or path
+        where the data came from, for messages.
+    base_dir : path or None
+        folder the ``base`` path is relative to (besides the current folder).
+
+    Returns
+    -------
+    Sweep
+        the points with their validated configs and hashes; nothing has run.
+
+    Raises
+    ------
+    ConfigError
+        naming every problem at once: an unknown top-level key or kind, a missing base file, an
+        unknown or invalid key or value in any point.
+    """
     where = str(origin)
     if not isinstance(data, Mapping):
         raise ConfigError(f"{where}: a sweep file must be a TOML table")
@@ -428,6 +452,33 @@ def run_sweep(sweep: Sweep | str | Path, jobs: int = 1, scheduler: str | None = 
     ``jobs`` > 1 runs points in parallel with joblib (loky processes); ``scheduler`` (an address such
     as ``tcp://127.0.0.1:8786``) submits them to a dask.distributed cluster instead.  ``results.csv``
     is rewritten atomically after every completion and at the end.
+
+    Parameters
+    ----------
+    sweep : Sweep or path
+        a :class:`Sweep` (:func:`sweep_from_dict`, :func:`load_sweep`) or the path of a sweep TOML.
+    jobs : int
+        parallel worker processes (>= 1).
+    scheduler : str or None
+        address of a dask.distributed scheduler; wins over ``jobs``.
+    out : path or None
+        sweep folder; default the sweep's ``out``.
+    progress : bool
+        show a progress bar of the points.
+
+    Returns
+    -------
+    SweepResult
+        ``rows`` (one dict per point: the varied keys, ``F_N``, ``mu_M_first``, ``mu_M_steady``,
+        ``ell_c``, ``ell_c_two_line``, ``status``, ``wall_time_s``, ``run_dir``, …, the columns of
+        ``results.csv``) and the counts of points run, skipped, ok and failed.
+
+    Raises
+    ------
+    ConfigError
+        when there is no output folder or ``jobs`` is not an integer >= 1. A point that fails
+        does not raise: its row has ``status = "failed"`` and ``error``, and its folder a
+        ``failed.json``.
     """
     sw = load_sweep(sweep) if isinstance(sweep, (str, Path)) else sweep
     if out is not None:

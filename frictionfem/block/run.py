@@ -103,11 +103,34 @@ def simulate(config, out=None, force: bool = False, progress: bool = False) -> R
     Parameters
     ----------
     config : Config
+        from :func:`frictionfem.load_config` or :func:`frictionfem.validate`.
     out : path or None
         run folder to write (refused if it exists and is not empty, unless ``force``);
         ``None`` writes nothing.
+    force : bool
+        write into an existing non-empty run folder.
     progress : bool
         show a progress bar (tqdm) of bulk-slip events with t, U, F_T/F_N.
+
+    Returns
+    -------
+    Result
+        ``summary`` (``mu_M`` per cycle, ``mu_M_first``, ``mu_M_steady``, ``ell_c``, ``precursors``,
+        ``events``, ``energy``, ``n_steps``, ``wall_time_s``, ``stop_reason``, …), ``history``
+        (one value per recorded step: t, U, F_T, F_N, ratio = F_T/F_N, ell, …), ``interface`` (the
+        base x–t arrays), ``run_dir``; plus ``fronts`` (the rupture fronts). Units: lengths in H,
+        stresses in E, times in H√(ρ/E), forces per unit depth in E·H.
+
+    Raises
+    ------
+    frictionfem.io.rundir.RunDirExists
+        when ``out`` exists, is not empty and ``force`` is false.
+    frictionfem.block.interface.TensileContact
+        with ``friction.contact = "bilateral"``, when the base pressure turns tensile.
+    frictionfem.block.interface.InterfaceNotConverged
+        when the base solve fails at the smallest step size.
+    ConfigError
+        when ``loading.wave_check = "error"`` and the start-up wave is too strong (:func:`check_wave`).
     """
     cfg = config
     check_wave(cfg)
