@@ -9,7 +9,7 @@ a docstring that does not parse, or a public function, class or method of ``fric
 docstring (checked by :func:`_require_docstring` below) fails the build.
 
 The tutorial (``tutorial.md``, a Jupytext Markdown notebook) is executed during the build by
-MyST-NB, so the site shows its figures (about 1.5 min).  ``FRICTIONFEM_DOCS_EXECUTE=0`` skips the
+MyST-NB, so the site shows its figures (under a minute).  ``FRICTIONFEM_DOCS_EXECUTE=0`` skips the
 execution (the page then shows the code without outputs); CI does that because it has just
 executed the tutorial cell by cell with ``docs/run_tutorial.py``, which names a failing cell.
 """
