@@ -136,7 +136,32 @@ def _plots(tab: dict, run_dir: Path, title: str) -> None:
 
 
 def run_gw(cfg, out: Path, force: bool = False, progress: bool = False) -> dict:
-    """Compute the GW table of a validated config and write the run folder; returns the summary."""
+    """Compute the GW table of a validated config and write the run folder; returns the summary.
+
+    The folder holds ``config.toml``, ``gw_table.csv`` (d, W, A_r, F, μ in the config's units), the
+    log–log plots of A_r(W), F(W), μ(W) and ``summary.json``.
+
+    Parameters
+    ----------
+    cfg : GWConfig
+        a validated config (:func:`frictionfem.asperity.config.load_config`).
+    out : path
+        the run folder to write.
+    force : bool
+        write into an existing non-empty run folder.
+    progress : bool
+        show a progress bar (unused: the table takes seconds).
+
+    Returns
+    -------
+    dict
+        the summary written as ``summary.json`` last (:func:`summarise`: ranges and log–log slopes), with ``run_dir`` (the folder).
+
+    Raises
+    ------
+    frictionfem.io.rundir.RunDirExists
+        when ``out`` exists, is not empty and ``force`` is false.
+    """
     run_dir = rundir.start_run(out, cfg.to_toml(), force=force)
     t0 = time.perf_counter()
     tab = compute(cfg)

@@ -173,8 +173,33 @@ def _plots(res: dict, run_dir: Path, psi_max: float, v_rel: float) -> None:
 
 
 def run_impact(cfg, out: Path, force: bool = False, progress: bool = False) -> dict:
-    """Run both sweeps of a validated config and write the run folder; returns the summary
-    (``progress`` is accepted for the common runner signature; the sweeps take seconds)."""
+    """Run both sweeps of a validated config and write the run folder; returns the summary.
+
+    The folder holds ``config.toml``, ``normal_impacts.csv`` (e_n, t_n against the impact velocity,
+    with the closed forms), ``oblique_impacts.csv`` (ψ_f(ψ_i), e_t, e(sin γ)), the plots and
+    ``summary.json``; SI units.
+
+    Parameters
+    ----------
+    cfg : ImpactConfig
+        a validated config (:func:`frictionfem.granular.impact.config.load_config`).
+    out : path
+        the run folder to write.
+    force : bool
+        write into an existing non-empty run folder.
+    progress : bool
+        show a progress bar (accepted for the common runner signature; the sweeps take seconds).
+
+    Returns
+    -------
+    dict
+        the summary written as ``summary.json`` last (:func:`summarise`), with ``run_dir`` (the folder).
+
+    Raises
+    ------
+    frictionfem.io.rundir.RunDirExists
+        when ``out`` exists, is not empty and ``force`` is false.
+    """
     from ...io import rundir
     run_dir = rundir.start_run(out, cfg.to_toml(), force=force)
     t0 = time.perf_counter()

@@ -275,7 +275,33 @@ def write_tables(run_dir: Path, rec: dict | None, an: dict) -> None:
 
 
 def run_shear(cfg, out: Path, force: bool = False, progress: bool = False) -> dict:
-    """Simulate and analyse a validated config and write the run folder; returns the summary."""
+    """Simulate and analyse a validated config and write the run folder; returns the summary.
+
+    The folder holds ``config.toml``, ``series.csv`` (F_fric(t) and the plate, when
+    ``output.series``), ``events.csv``, ``pdf.csv``, the plots and ``summary.json``; simulation
+    units (``docs/granular_shear.md``).
+
+    Parameters
+    ----------
+    cfg : ShearConfig
+        a validated config (:func:`frictionfem.granular.shear.config.load_config`).
+    out : path
+        the run folder to write.
+    force : bool
+        write into an existing non-empty run folder.
+    progress : bool
+        show a progress bar of the shear phase.
+
+    Returns
+    -------
+    dict
+        the summary written as ``summary.json`` last (:func:`summarise`: slip events, β′ fits, averages, momentum balance), with ``run_dir`` (the folder).
+
+    Raises
+    ------
+    frictionfem.io.rundir.RunDirExists
+        when ``out`` exists, is not empty and ``force`` is false.
+    """
     from ...io import rundir
     run_dir = rundir.start_run(out, cfg.to_toml(), force=force)
     res = simulate(cfg, progress=progress)
