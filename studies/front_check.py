@@ -5,11 +5,12 @@ Each case runs to its first bulk slip with the stick→slip switch time of every
 recorded at every step (implicit: every accepted step; explicit: every sub-step, inside the
 compiled kernel).  For each case the study reports the bulk slip's nucleation site and time,
 direction, mean and largest front speed and class against c_s, c_R, c_p, and compares the
-switch times with the explicit run's, measured from each run's nucleation (the runs reach
-their first bulk slip at different times: the adaptive default takes another branch of the
-last precursor, README "Accuracy"), in units of the explicit step and of one element's
-shear-wave transit h/c_s.  Where a front runs faster than c_p it shows τ/(μ_S p) along the base
-at the last quasi-static step before the event: was the region at threshold?
+switch times with the explicit run's, aligned on each run's last switch (the runs reach their
+first bulk slip at different times: they take different branches of the last precursors,
+README "Accuracy"), in units of the explicit step and of one element's shear-wave transit
+h/c_s.  Where a front runs faster than c_p it shows |τ|/(μ_S p) along the base at the last
+recorded step before that region's first switch (and before the nucleation): was the region at
+threshold?
 
 It also computes the reach of the Kelvin–Voigt viscous diffusion: the block's viscosity makes
 every wavelength below ≈ π η/(ρ c) overdamped, and a viscous stress has no finite signal speed.
@@ -158,6 +159,25 @@ def analyse(recs: dict, out: Path) -> dict:
                 row["max_rel_switch_diff_in_explicit_steps"] = float(d.max() / dt_ex) if d.size else math.nan
                 row["median_rel_switch_diff_in_transits"] = float(np.median(d) / transit) if d.size else math.nan
                 row["nucleation_dx_vs_explicit"] = float(sm["nucleation_x"] - be["summary"]["nucleation_x"])
+                row["nucleation_dt_vs_explicit"] = float(sm["nucleation_t"] - be["summary"]["nucleation_t"])
+                # the dynamic end of the front, aligned on each run's last switch (the runs reach
+                # their first bulk slip at different times and after different slow phases)
+                te_l = be["t_switch"] - np.nanmax(be["t_switch"])
+                ti_l = t - np.nanmax(t)
+                fast_e = np.isfinite(te_l) & (np.abs(be["velocity"]) > ws["c_p"])
+                for tag, sel in (("last_1", np.isfinite(te_l) & (te_l >= -1.0)),
+                                 ("last_2", np.isfinite(te_l) & (te_l >= -2.0)),
+                                 ("explicit_faster_than_cp", fast_e)):
+                    sel = sel & np.isfinite(ti_l)
+                    if not sel.any():
+                        continue
+                    d = np.abs(ti_l - te_l)[sel]
+                    xs = np.asarray(rec["x"])[sel]
+                    row[f"aligned_{tag}"] = {"x0": float(xs.min()), "x1": float(xs.max()), "n": int(sel.sum()),
+                                             "max_abs_diff": float(d.max()), "median_abs_diff": float(np.median(d)),
+                                             "max_in_transits": float(d.max() / transit),
+                                             "max_in_explicit_steps": float(d.max() / dt_ex),
+                                             "step_of_this_run_max": float(np.nanmax(b["dt"][sel]))}
         res[name] = row
     # the viscous (Kelvin–Voigt) scales of the material
     r0 = next(iter(recs.values()))
