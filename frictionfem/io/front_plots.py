@@ -245,10 +245,11 @@ def plot_front_check(path, cases: dict) -> Path:
         ws = rec["fronts"]["summary"]["wave_speeds"]
         x = np.asarray(rec["x"], float)
         col, mk = styles.get(name, ("C2", "d"))
-        t = r["t_switch"] - s["nucleation_t"]
+        t = r["t_switch"] - np.nanmax(r["t_switch"])
         ok = np.isfinite(t)
         a.plot(x[ok], t[ok], marker=mk, ms=3.5, lw=0.8, color=col, mfc="none",
-               label=f"{name}: nucleation x = {s['nucleation_x']:.2f}, t = {s['nucleation_t']:.2f}")
+               label=f"{name}: nucleation x = {s['nucleation_x']:.2f}, t = {s['nucleation_t']:.1f}, "
+                     f"last switch t = {np.nanmax(r['t_switch']):.1f}")
         top = ws["c_p"] / ws["c_s"] * 30.0
         _plot_speed(b, x, r, ws, top, col, f"{name}: mean {s['mean_speed'] / ws['c_s']:.2g} c_s, {s['class']}")
         qn = rec.get("q_nuc_xt") if rec.get("q_nuc_xt") is not None else r.get("q_at_nucleation")
@@ -270,8 +271,10 @@ def plot_front_check(path, cases: dict) -> Path:
             d.set_xlabel("$x/H$")
             d.set_ylabel(_TLABEL)
     a.set_xlabel("$x/H$")
-    a.set_ylabel(r"switch time $-$ nucleation time")
-    a.set_title("(a) front tips of the first bulk slip (switch time from the nucleation)", fontsize=9)
+    a.set_ylabel(r"switch time $-$ last switch time")
+    a.set_ylim(-3.0, 0.2)
+    a.set_title("(a) front tips of the first bulk slip, aligned on its last switch (the slow start is off-scale)",
+                fontsize=9)
     a.grid(True, alpha=0.3)
     a.legend(fontsize=7)
     if ws is not None:
