@@ -220,12 +220,51 @@ def _apply(speed, law: str, mu_S, mu_K, v_c, which):
 
 def mu(speed, law: str, mu_S: float, mu_K: float, v_c: float):
     """Friction coefficient of a node slipping at speed ``|v|`` (array or scalar; at 0 the limit
-    from above: μ_S for the smooth and linear laws, μ_K for the jump)."""
+    from above: μ_S for the smooth and linear laws, μ_K for the jump).
+
+    Parameters
+    ----------
+    speed : float or array-like
+        slip speed |v| >= 0 (units of √(E/ρ) in the block and sheet models).
+    law : str
+        a registered law (``REGISTRY``: ``"hyperbolic"``, ``"exponential"``, ``"amontons"``, ``"linear"``).
+    mu_S, mu_K : float
+        static and kinetic coefficients.
+    v_c : float
+        the law's characteristic speed (units of ``speed``).
+
+    Returns
+    -------
+    float or numpy.ndarray
+        μ, the shape of ``speed``.
+
+    Raises
+    ------
+    ValueError
+        for a law name that is not registered (the message lists the choices).
+    """
     return _apply(speed, law, mu_S, mu_K, v_c, 0)
 
 
 def dmu(speed, law: str, mu_S: float, mu_K: float, v_c: float):
-    """Derivative dμ/d|v| (≤ 0: velocity weakening)."""
+    """Derivative dμ/d|v| (≤ 0: velocity weakening).
+
+    Parameters
+    ----------
+    speed : float or array-like
+        slip speed |v| >= 0 (units of √(E/ρ) in the block and sheet models).
+    law : str
+        a registered law (``REGISTRY``: ``"hyperbolic"``, ``"exponential"``, ``"amontons"``, ``"linear"``).
+    mu_S, mu_K : float
+        static and kinetic coefficients.
+    v_c : float
+        the law's characteristic speed (units of ``speed``).
+
+    Returns
+    -------
+    float or numpy.ndarray
+        dμ/d|v| (units of 1/``speed``), the shape of ``speed``.
+    """
     return _apply(speed, law, mu_S, mu_K, v_c, 1)
 
 
