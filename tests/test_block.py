@@ -292,3 +292,21 @@ def test_resolve_fronts_caps_every_step_at_dt_front():
     default = simulate(cfg_of(*base)).summary
     assert capped.summary["n_steps"] > 2 * default["n_steps"]
     assert capped.summary["mu_M_first"] == pytest.approx(default["mu_M_first"], rel=0.01)
+
+
+def test_explicit_stable_step_is_deterministic_and_matches_the_dense_eigenvalues():
+    """Δt of the explicit scheme, 2/ω_max (√(1+ζ²) − ζ), from ARPACK with a fixed start vector:
+    the same to the last bit on every call (a random start made identical explicit runs differ),
+    and within ARPACK's tolerance (1e-3) of the value from dense eigenvalues of M⁻¹K and M⁻¹C."""
+    import math
+
+    from frictionfem.block.steppers import stable_dt
+    ops = build_operators(cfg_of("geometry.L=1", "mesh.element_size=0.25"))
+    dts = {stable_dt(ops) for _ in range(3)}
+    assert len(dts) == 1
+    mi = 1.0 / np.sqrt(ops.m)
+    lk = np.linalg.eigvalsh(mi[:, None] * ops.K.toarray() * mi[None, :]).max()
+    lc = np.linalg.eigvalsh(mi[:, None] * ops.C.toarray() * mi[None, :]).max()
+    w = math.sqrt(lk)
+    zeta = lc / (2 * w)
+    assert dts.pop() == pytest.approx(2 / w * (math.sqrt(1 + zeta * zeta) - zeta), rel=1e-3)

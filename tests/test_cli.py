@@ -39,6 +39,14 @@ def test_run_folder_contents(run_dir):
     assert s["F_N"] == pytest.approx(0.006 * 1.0)
     for key in ("work_in", "elastic", "kinetic", "viscous", "friction", "residual_rel"):
         assert key in s["energy"]
+    # rupture fronts per event (issue 19): the bulk slip is there, nucleating on the base, and its
+    # speed class agrees with its largest speed against the material's wave speeds
+    fr = s["fronts"]
+    c = fr["wave_speeds"]
+    assert 0 < c["c_R"] < c["c_s"] < c["c_p"]
+    bulk = [e for e in fr["events"] if e["kind"] == "bulk"]
+    assert len(bulk) == 1 and 0.0 <= bulk[0]["nucleation_x"] <= 1.0 and bulk[0]["direction"] in ("+x", "-x")
+    assert (bulk[0]["class"] == "supersonic") == (bulk[0]["max_speed"] >= c["c_p"])
     # resolved config carries the overrides and every default
     import tomllib
     cfg = tomllib.loads((run_dir / "config.toml").read_text())

@@ -31,6 +31,10 @@ class WaveWarning(UserWarning):
     """The start-up stress wave is not small against the frictional strength."""
 
 
+#: the per-event front entries of summary.json (fronts.json holds every entry)
+FRONT_SUMMARY_KEYS = ("kind", "index", "cycle", "nucleation_x", "nucleation_t", "direction", "mean_speed",
+                      "max_speed", "class")
+
 def wave_ratio(cfg) -> float:
     """ρ c_p V_eff / (μ_S P_ext): amplitude of the start-up stress wave against the strength.
 
@@ -232,6 +236,8 @@ def simulate(config, out=None, force: bool = False, progress: bool = False) -> R
     summary["timing_s"] = timing
     hist, iface = obs.arrays()
     fronts = obs.fronts()                  # rupture fronts per event (issue 19): fronts.json, fronts.csv
+    summary["fronts"] = {"wave_speeds": fronts["summary"]["wave_speeds"],
+                         "events": [{k: ev.get(k) for k in FRONT_SUMMARY_KEYS} for ev in fronts["summary"]["events"]]}
     res = Result(config=cfg, summary=summary, history=hist, interface=iface, run_dir=run_dir, timing=timing)
     res.fronts = fronts                    # per event: switch times, speeds, τ/p profiles
     if run_dir is not None:

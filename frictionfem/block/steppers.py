@@ -601,8 +601,11 @@ def stable_dt(ops) -> float:
     Dm = sp.diags(mi)
     Ks = (Dm @ ops.K @ Dm).tocsr()
     Cs = (Dm @ ops.C @ Dm).tocsr()
-    lk = float(spla.eigsh(Ks, k=1, which="LA", return_eigenvectors=False, tol=1e-3)[0])
-    lc = float(spla.eigsh(Cs, k=1, which="LA", return_eigenvectors=False, tol=1e-3)[0]) if Cs.nnz else 0.0
+    # a fixed start vector: ARPACK's random one made Δt, and so an explicit run, differ between
+    # identical runs (by ~1e-7 at H/20 with tol = 1e-3)
+    v0 = np.random.default_rng(0).standard_normal(Ks.shape[0])
+    lk = float(spla.eigsh(Ks, k=1, which="LA", return_eigenvectors=False, tol=1e-3, v0=v0)[0])
+    lc = float(spla.eigsh(Cs, k=1, which="LA", return_eigenvectors=False, tol=1e-3, v0=v0)[0]) if Cs.nnz else 0.0
     w = math.sqrt(max(lk, 1e-300))
     zeta = lc / (2.0 * w)
     return 2.0 / w * (math.sqrt(1.0 + zeta * zeta) - zeta)
