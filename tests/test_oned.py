@@ -197,6 +197,9 @@ def test_unknown_engine_refused():
     ({"oned": {"bogus": 1}}, "oned.bogus"),
     ({"friction": {"mu_K": 0.5}}, "friction.mu_K"),
     ({"mesh": {"element_size": 0.1}}, "[mesh]"),
+    ({"geometry": {"L": 2000.0}}, "geometry.L"),
+    # p(0) = P(1 - 6 F_T h/(P L^2)) turns tensile before F_T = mu_S F_N when 6 mu_S h/L >= 1, at any load
+    ({"oned": {"pressure_profile": "moment"}, "geometry": {"L": 0.2, "h": 0.1}}, "oned.pressure_profile"),
 ])
 def test_bad_config_refused_naming_key(raw, key):
     with pytest.raises(ConfigError) as e:
