@@ -75,7 +75,8 @@ def _gtsv(J, b, dl, d, du, n):
     for i in range(n - 1):
         du[i] = J[0, i + 1]
         dl[i] = J[2, i]
-    for i in range(n - 2):
+    for i in range(n - 1):
+        last = i == n - 2                   # dgtsv's last elimination step keeps dl and du[i + 1]
         if abs(d[i]) >= abs(dl[i]):
             if d[i] != 0.0:
                 fact = dl[i] / d[i]
@@ -83,32 +84,16 @@ def _gtsv(J, b, dl, d, du, n):
                 b[i + 1] = b[i + 1] - fact * b[i]
             else:
                 return False
-            dl[i] = 0.0
+            if not last:
+                dl[i] = 0.0
         else:
             fact = d[i] / dl[i]
             d[i] = dl[i]
             temp = d[i + 1]
             d[i + 1] = du[i] - fact * temp
-            dl[i] = du[i + 1]
-            du[i + 1] = -fact * dl[i]
-            du[i] = temp
-            temp = b[i]
-            b[i] = b[i + 1]
-            b[i + 1] = temp - fact * b[i + 1]
-    if n > 1:
-        i = n - 2
-        if abs(d[i]) >= abs(dl[i]):
-            if d[i] != 0.0:
-                fact = dl[i] / d[i]
-                d[i + 1] = d[i + 1] - fact * du[i]
-                b[i + 1] = b[i + 1] - fact * b[i]
-            else:
-                return False
-        else:
-            fact = d[i] / dl[i]
-            d[i] = dl[i]
-            temp = d[i + 1]
-            d[i + 1] = du[i] - fact * temp
+            if not last:
+                dl[i] = du[i + 1]
+                du[i + 1] = -fact * dl[i]
             du[i] = temp
             temp = b[i]
             b[i] = b[i + 1]

@@ -127,17 +127,21 @@ class Sheet:
         return p
 
     def banded(self, dt: float) -> np.ndarray:
-        A = np.diag(self.muu / dt) + self.Cuu + dt * self.Kuu
-        bw = self.bw
-        n = A.shape[0]
-        ab = np.zeros((2 * bw + 1, n))
-        for d in range(-bw, bw + 1):
-            diag = np.diagonal(A, d)
-            if d >= 0:
-                ab[bw - d, d:] = diag
-            else:
-                ab[bw - d, :n + d] = diag
-        return ab
+        return to_band(np.diag(self.muu / dt) + self.Cuu + dt * self.Kuu, self.bw)
+
+
+def to_band(A: np.ndarray, bw: int) -> np.ndarray:
+    """The square matrix ``A`` of half-bandwidth ``bw`` in LAPACK band storage (2bw+1, n):
+    ``ab[bw + i − j, j] = A[i, j]``."""
+    n = A.shape[0]
+    ab = np.zeros((2 * bw + 1, n))
+    for d in range(-bw, bw + 1):
+        diag = np.diagonal(A, d)
+        if d >= 0:
+            ab[bw - d, d:] = diag
+        else:
+            ab[bw - d, :n + d] = diag
+    return ab
 
 
 def _matvec_banded(ab, bw, v):
@@ -489,19 +493,7 @@ def _finish(cfg, sh, cycles, events, precursors, onsets, kicks, hist, iface, n_s
 
 def _bands(sh):
     """Kuu and Cuu of a Sheet in LAPACK band storage (2bw+1, n): ab[bw + i − j, j] = A[i, j]."""
-    bw = sh.bw
-    n = sh.nd - 1
-    out = []
-    for A in (sh.Kuu, sh.Cuu):
-        ab = np.zeros((2 * bw + 1, n))
-        for d in range(-bw, bw + 1):
-            diag = np.diagonal(A, d)
-            if d >= 0:
-                ab[bw - d, d:] = diag
-            else:
-                ab[bw - d, :n + d] = diag
-        out.append(ab)
-    return out
+    return [to_band(A, sh.bw) for A in (sh.Kuu, sh.Cuu)]
 
 
 def _grow(a, axis=-1):
