@@ -4,7 +4,8 @@ Python loop, in the same process.
     python studies/bench_oned.py --quick     # ~1-2 min: one ratio, the study's extreme loads
     python studies/bench_oned.py             # the runs (P = 0.008, 0.064, 3 cycles, 201 nodes)
                                              # on both paths; every load (P L^2) of studies/law_oned.py
-                                             # at L = 8 and the largest at every L, compiled, 400 nodes
+                                             # at L = 8 and the largest at every L, compiled, 400 nodes,
+                                             # at the study's solver.dt_max (law_oned.dt_max_rule)
 
 Prints, per case, the wall time of each path, the ratio python/numba (same process, compiled code
 warmed up first: the compile time is printed on its own) and whether μ_M of every cycle agrees.
@@ -46,7 +47,7 @@ def compare(label, sets):
     tn, sn = _time(cfg, "numba")
     tp, sp = _time(cfg, "python")
     same = len(sn["mu_M"]) == len(sp["mu_M"]) and np.max(np.abs(np.subtract(sn["mu_M"], sp["mu_M"]))) <= 1e-10
-    print(f"{label:46s} steps {sn['n_steps']:7d}  python {tp:8.2f} s  numba {tn:6.3f} s  ratio {tp / tn:7.1f}x  "
+    print(f"{label:62s} steps {sn['n_steps']:7d}  python {tp:8.2f} s  numba {tn:6.3f} s  ratio {tp / tn:7.1f}x  "
           f"mu_M equal to 1e-10: {same}", flush=True)
     return tp / tn, tn
 
@@ -54,7 +55,7 @@ def compare(label, sets):
 def compiled_only(label, sets):
     cfg = _cfg(sets)
     tn, sn = _time(cfg, "numba")
-    print(f"{label:46s} steps {sn['n_steps']:7d}  numba {tn:6.3f} s  cycles {len(sn['mu_M'])}  "
+    print(f"{label:62s} steps {sn['n_steps']:7d}  numba {tn:6.3f} s  cycles {len(sn['mu_M'])}  "
           f"({'<= 2 s' if tn <= 2.0 else '> 2 s'})", flush=True)
     return tn
 
@@ -63,7 +64,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true")
     a = ap.parse_args(argv)
-    from law_oned import LENGTHS, PL2, N_NODES, PROFILES, load_sets
+    from law_oned import LENGTHS, PL2, N_NODES, PROFILES, dt_max_rule, load_sets
 
     t0 = time.perf_counter()
     for law in ("hyperbolic",):
@@ -82,8 +83,9 @@ def main(argv=None):
         cases = [(prof, 8.0, pl2) for prof in PROFILES for pl2 in PL2]
         cases += [(prof, L, PL2[-1]) for prof in PROFILES for L in LENGTHS if L != 8.0]
     for prof, L, pl2 in cases:
-        tn = compiled_only(f"study load: {prof}, L={L:g}, P L^2={pl2:.3g}, 3 cycles",
-                           load_sets(prof, L, pl2, n_slip=3) + [f"oned.n_nodes={N_NODES}"])
+        dt = dt_max_rule(pl2)   # the study's solver.dt_max at this load
+        tn = compiled_only(f"study load: {prof}, L={L:g}, P L^2={pl2:.3g}, dt_max {dt:.3g}, 3 cycles",
+                           load_sets(prof, L, pl2, n_slip=3, dt_max=dt) + [f"oned.n_nodes={N_NODES}"])
         worst = max(worst, tn)
     r = np.array([x[0] for x in ratios])
     print(f"ratio python/numba: min {r.min():.1f}x, max {r.max():.1f}x (target >= 20x)")

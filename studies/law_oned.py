@@ -7,7 +7,8 @@ Grid: pressure profiles uniform and moment; L in {4, 8, 16, 32, 64}; at every L,
 P_ext L^2 log-spaced over [0.03, 3] (8 per decade over 2 decades of F_N = P_ext L, the same range
 of L/ell_c at every L, since the linear theory's ell_c/L depends on P_ext L^2 only for the
 uniform profile); the reference parameters otherwise (models/oned_otsuki2013.toml); 400 nodes;
-6 bulk slips per point, so that mu_M_steady is the mean of the 5 cycles after a bulk slip
+solver.dt_max = 0.05 up to P_ext L^2 = 0.5 and 0.05 P_ext L^2/0.5 above (dt_max_rule; --dt-max D for one
+fixed value); 6 bulk slips per point, so that mu_M_steady is the mean of the 5 cycles after a bulk slip
 (the virgin first peak is reported apart).
 
 Output in --out:
@@ -20,8 +21,10 @@ Output in --out:
 * ``collapse.json``: for F_N, P_ext, L/ell_c (theory), F_N L, P_ext L^2 the rms scatter of
   ln(mu_M_steady - mu_K) about one power law of that variable (points with ell_c < L/2, all L
   pooled, per profile), ranked;
-* ``convergence.json``: mu_M_steady at halved dx and dt_max at three loads per profile, with the
-  relative change (target <= 0.5 %).
+* ``convergence.json``: mu_M_steady at (dx, dt_max) and at (dx/2, dt_max/2) at two loads per profile
+  (P_ext L^2 = 0.3 and 3, L = 16; quick: one), each from its own run of CONV_SLIP = 41 bulk slips (quick 21),
+  with the relative change, its standard error, the first-cycle change and a verdict against the 0.5 %
+  target at 95 % (``<= 0.5 %``, ``> 0.5 %`` or ``not resolved``), and the inverse-variance pooled change.
 Everything is also printed.
 """
 
@@ -47,13 +50,25 @@ PL2 = tuple(float(x) for x in np.geomspace(0.03, 3.0, 17))
 N_NODES = 400
 N_SLIP = 6
 PROFILES = ("uniform", "moment")
-QUICK = {"lengths": (4.0, 8.0), "pl2": (0.6, 1.2, 2.4), "n_nodes": 101, "n_slip": 3}
+DT_MAX_BASE = 0.05        # the model's solver.dt_max
+DT_RULE_PL2 = 0.5         # above this P_ext L^2 the study's dt_max grows with it (dt_max_rule)
+CONV_SLIP = 41            # bulk slips of a convergence run: 40 steady cycles
+QUICK = {"lengths": (4.0, 8.0), "pl2": (0.6, 1.2, 2.4), "n_nodes": 101, "n_slip": 3, "conv_slip": 21}
 COLLAPSE_VARS = ("F_N", "P_ext", "L/ell_c", "F_N*L", "P_ext*L^2")
+
+
+def dt_max_rule(pl2: float) -> float:
+    """The study's solver.dt_max at P_ext L^2 = pl2: the model default 0.05 up to P_ext L^2 = 0.5, then
+    0.05 P_ext L^2 / 0.5 (0.1 at 1, 0.3 at 3).  The cycle's rod travel, hence its quasi-static time and
+    its step count at the cap, grow with P_ext L^2; the cap acts only in the slow creep (the fast phases
+    run at the rtol/CFL step), where it was measured not to move mu_M_steady (docs/oned.md §6)."""
+    return DT_MAX_BASE * max(1.0, pl2 / DT_RULE_PL2)
 
 
 def load_sets(profile: str, L: float, pl2: float, n_slip: int = N_SLIP, n_nodes: int = N_NODES,
               dt_max: float | None = None) -> list[str]:
-    """The ``--set`` overrides of one study point (P_ext = pl2 / L^2)."""
+    """The ``--set`` overrides of one study point (P_ext = pl2 / L^2); ``dt_max`` None: the model's
+    default, 0.05 (the study's rule :func:`dt_max_rule` is passed explicitly by its callers)."""
     # U_max: 4x the rod travel of n_slip full reloads from zero force to mu_S F_N (mu_S P L^2/E'H each);
     # a sheet that keeps sliding (no end to a bulk event) stops there instead of running for ever
     u_max = max(0.2, 4.0 * n_slip * 0.38 * pl2 / (1.0 / (1.0 - 0.34 ** 2)))
@@ -237,23 +252,48 @@ def plot(rows, fit_groups, path: Path):
     plt.close(fig)
 
 
-def convergence(profiles, L, pl2s, n_slip, n_nodes, jobs, base_rows, journal=None) -> list[dict]:
-    """mu_M_steady at (dx, dt_max) against (dx/2, dt_max/2)."""
-    from frictionfem.oned.config import load_config
-    dt0 = load_config(MODEL).solver.dt_max
-    pts = [(prof, L, pl2, n_slip, 2 * (n_nodes - 1) + 1, dt0 / 2) for prof in profiles for pl2 in pl2s]
-    fine = run_grid(pts, jobs, "convergence", journal)
+def convergence(profiles, L, pl2s, n_slip, n_nodes, jobs, journal=None, dt_max=None) -> list[dict]:
+    """mu_M_steady at (dx, dt_max) against (dx/2, dt_max/2), both from runs of ``n_slip`` bulk slips
+    (their own, longer than the grid's: the cycle-to-cycle scatter, 4-5 % of mu_M, has to be averaged
+    down before a 0.5 % change can be seen). ``dt_max`` None: the study's rule (:func:`dt_max_rule`)."""
+    pts = []
+    for prof in profiles:
+        for pl2 in pl2s:
+            dt = dt_max if dt_max is not None else dt_max_rule(pl2)
+            pts.append((prof, L, pl2, n_slip, n_nodes, dt))
+            pts.append((prof, L, pl2, n_slip, 2 * (n_nodes - 1) + 1, dt / 2))
+    res = run_grid(pts, jobs, "convergence", journal)
     out = []
-    for p, fr in zip(pts, fine):
-        br = next(r for r in base_rows if r["profile"] == p[0] and r["L"] == L and abs(r["P_ext_L2"] - p[2]) < 1e-12)
-        rel = (fr["mu_M_steady"] - br["mu_M_steady"]) / br["mu_M_steady"]
-        out.append({"profile": p[0], "L": L, "P_ext": br["P_ext"], "F_N": br["F_N"],
-                    "coarse": {"n_nodes": br["n_nodes"], "dt_max": br["dt_max"], "mu_M_steady": br["mu_M_steady"],
-                               "stderr": br["mu_M_steady_stderr"]},
-                    "fine": {"n_nodes": fr["n_nodes"], "dt_max": fr["dt_max"], "mu_M_steady": fr["mu_M_steady"],
-                             "stderr": fr["mu_M_steady_stderr"]},
-                    "rel_change": rel, "within_0.5%": bool(abs(rel) <= 0.005)})
+    for i in range(0, len(pts), 2):
+        br, fr = res[i], res[i + 1]
+        m0 = br["mu_M_steady"]
+        rel = (fr["mu_M_steady"] - m0) / m0
+        rel_se = math.hypot(br["mu_M_steady_stderr"], fr["mu_M_steady_stderr"]) / m0
+        side = lambda r: {"n_nodes": r["n_nodes"], "dt_max": r["dt_max"], "n_cycles": r["n_cycles"],  # noqa: E731
+                          "mu_M_steady": r["mu_M_steady"], "stderr": r["mu_M_steady_stderr"],
+                          "mu_M_first": r["mu_M_first"]}
+        out.append({"profile": pts[i][0], "L": L, "P_ext": br["P_ext"], "F_N": br["F_N"], "P_ext_L2": br["P_ext_L2"],
+                    "coarse": side(br), "fine": side(fr), "rel_change": rel, "rel_change_stderr": rel_se,
+                    "first_rel_change": (fr["mu_M_first"] - br["mu_M_first"]) / br["mu_M_first"],
+                    "within_0.5%": bool(abs(rel) <= 0.005), "verdict": _verdict(rel, rel_se)})
     return out
+
+
+def _verdict(rel, se) -> str:
+    """The 0.5 % target against a measured change rel +- se (1.96 se: 95 %)."""
+    if abs(rel) + 1.96 * se <= 0.005:
+        return "<= 0.5 % (95 %)"
+    if abs(rel) - 1.96 * se > 0.005:
+        return "> 0.5 % (95 %)"
+    return "not resolved at 0.5 %"
+
+
+def pooled_change(conv) -> dict:
+    """Inverse-variance mean of the relative changes of ``conv`` (one resolution bias for all points)."""
+    r = np.array([c["rel_change"] for c in conv])
+    w = 1.0 / np.array([c["rel_change_stderr"] for c in conv]) ** 2
+    m, se = float(np.sum(w * r) / np.sum(w)), float(1.0 / math.sqrt(np.sum(w)))
+    return {"rel_change": m, "rel_change_stderr": se, "n_points": int(r.size), "verdict": _verdict(m, se)}
 
 
 def route_table(rows) -> list[dict]:
@@ -283,6 +323,8 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="CI size: 2 lengths x 3 loads x 2 profiles, 101 nodes")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--lengths", type=float, nargs="*", default=None)
+    ap.add_argument("--dt-max", type=float, default=None,
+                    help="one solver.dt_max at every load (default: the rule dt_max_rule, 0.05 up to P_ext L^2 = 0.5)")
     ap.add_argument("--analyse", action="store_true",
                     help="no runs: re-read --out/results.csv, recompute the theory columns, fits, collapse, figure")
     a = ap.parse_args(argv)
@@ -304,7 +346,7 @@ def main(argv=None):
             r.update(theory_columns(r["P_ext"], r["L"], pr))
         write_csv(rows, a.out / "results.csv")
     else:
-        points = [(prof, L, pl2, ns, nn) for prof in PROFILES for L in Ls for pl2 in pl2s]
+        points = [(prof, L, pl2, ns, nn, a.dt_max or dt_max_rule(pl2)) for prof in PROFILES for L in Ls for pl2 in pl2s]
         rows = run_grid(points, a.jobs, "law study", a.out / "rows.jsonl")
         write_csv(rows, a.out / "results.csv")
     fg = fits(rows)
@@ -355,21 +397,28 @@ def main(argv=None):
                 rc = np.array([e["eff_over_ell_c"] for e in q])
                 print(f"  {prof:8s} L={L:4g}: ell_eff/ell_airy {ra.min():.3f}-{ra.max():.3f} (mean {ra.mean():.3f}); "
                       f"ell_eff/ell_c {rc.min():.3f}-{rc.max():.3f} (mean {rc.mean():.3f}); n = {len(q)}")
-    # resolution: halve dx and dt_max at three loads of the middle length (quick: one load)
+    # resolution: halve dx and dt_max at two loads of the middle length (quick: one load), runs of
+    # CONV_SLIP slips (their own: the grid's 5 cycles cannot resolve 0.5 %)
     Lc = Ls[len(Ls) // 2] if not a.quick else Ls[0]
     cl = (pl2s[0],) if a.quick else (pl2s[len(pl2s) // 2], pl2s[-1])
     if a.analyse:
         conv = json.loads((a.out / "convergence.json").read_text()) if (a.out / "convergence.json").is_file() else []
     else:
-        conv = convergence(("uniform",) if a.quick else PROFILES, Lc, cl, ns, nn, a.jobs, rows, a.out / "rows.jsonl")
+        conv = convergence(("uniform",) if a.quick else PROFILES, Lc, cl, QUICK["conv_slip"] if a.quick else CONV_SLIP,
+                           nn, a.jobs, a.out / "rows.jsonl", a.dt_max)
     (a.out / "convergence.json").write_text(json.dumps(conv, indent=1) + "\n")
-    print("\nresolution: mu_M_steady at (dx, dt_max) and at (dx/2, dt_max/2):")
+    print("\nresolution: mu_M_steady at (dx, dt_max) and at (dx/2, dt_max/2), mean +- s.e. of the steady cycles:")
     for c in conv:
         print(f"  {c['profile']:8s} L={c['L']:g} P_ext={c['P_ext']:.4g}: {c['coarse']['mu_M_steady']:.5f} "
-              f"(+-{c['coarse']['stderr']:.5f}, {c['coarse']['n_nodes']} nodes, dt_max {c['coarse']['dt_max']:g}) -> "
-              f"{c['fine']['mu_M_steady']:.5f} (+-{c['fine']['stderr']:.5f}, {c['fine']['n_nodes']} nodes, "
-              f"dt_max {c['fine']['dt_max']:g}): change {c['rel_change'] * 100:+.3f} % "
-              f"({'<=' if c['within_0.5%'] else '>'} 0.5 %)")
+              f"(+-{c['coarse']['stderr']:.5f}, {c['coarse']['n_cycles'] - 1} cycles, {c['coarse']['n_nodes']} nodes, "
+              f"dt_max {c['coarse']['dt_max']:g}) -> {c['fine']['mu_M_steady']:.5f} (+-{c['fine']['stderr']:.5f}, "
+              f"{c['fine']['n_cycles'] - 1} cycles, {c['fine']['n_nodes']} nodes, dt_max {c['fine']['dt_max']:g}): "
+              f"change {c['rel_change'] * 100:+.2f} +- {c['rel_change_stderr'] * 100:.2f} %: {c['verdict']}; "
+              f"first cycle {c['first_rel_change'] * 100:+.2f} %")
+    if conv:
+        pc = pooled_change(conv)
+        print(f"  pooled ({pc['n_points']} points, inverse-variance mean): change {pc['rel_change'] * 100:+.2f} +- "
+              f"{pc['rel_change_stderr'] * 100:.2f} %: {pc['verdict']}")
     print(f"\nwrote {a.out}: results.csv, law_oned.png, fits.json, collapse.json, convergence.json "
           f"({time.perf_counter() - t0:.0f} s)")
 

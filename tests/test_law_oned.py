@@ -53,3 +53,32 @@ def test_law_oned_quick(tmp_path, capsys):
     assert "resolution: mu_M_steady at (dx, dt_max) and at (dx/2, dt_max/2)" in out
     conv = json.loads((tmp_path / "convergence.json").read_text())
     assert conv and all(c["fine"]["n_nodes"] == 2 * (c["coarse"]["n_nodes"] - 1) + 1 for c in conv)
+    for c in conv:
+        # both resolutions from their own long runs, dt_max halved, every cycle counted
+        assert c["fine"]["dt_max"] == pytest.approx(c["coarse"]["dt_max"] / 2)
+        assert c["coarse"]["dt_max"] == pytest.approx(law_oned.dt_max_rule(c["P_ext_L2"]))
+        assert c["coarse"]["n_cycles"] == c["fine"]["n_cycles"] == q["conv_slip"]
+        m0, m1 = c["coarse"]["mu_M_steady"], c["fine"]["mu_M_steady"]
+        assert c["rel_change"] == pytest.approx((m1 - m0) / m0)
+        se = np.hypot(c["coarse"]["stderr"], c["fine"]["stderr"]) / m0
+        assert c["rel_change_stderr"] == pytest.approx(se) and se > 0
+        assert c["verdict"] == law_oned._verdict(c["rel_change"], se)
+    assert "pooled (" in out
+
+
+def test_dt_max_rule_and_verdict():
+    """The study's dt_max: the model's 0.05 up to P_ext L^2 = 0.5, then proportional to P_ext L^2; the
+    0.5 % verdict at 95 % (1.96 standard errors) on either side."""
+    import law_oned
+    from frictionfem.oned.config import load_config
+    assert law_oned.DT_MAX_BASE == load_config(law_oned.MODEL).solver.dt_max
+    for pl2 in (0.03, 0.1, 0.5):
+        assert law_oned.dt_max_rule(pl2) == law_oned.DT_MAX_BASE
+    assert law_oned.dt_max_rule(1.0) == pytest.approx(0.1)
+    assert law_oned.dt_max_rule(3.0) == pytest.approx(0.3)
+    assert law_oned._verdict(0.001, 0.001) == "<= 0.5 % (95 %)"
+    assert law_oned._verdict(-0.008, 0.001) == "> 0.5 % (95 %)"
+    assert law_oned._verdict(0.003, 0.002) == "not resolved at 0.5 %"
+    pc = law_oned.pooled_change([{"rel_change": 0.01, "rel_change_stderr": 0.01},
+                                 {"rel_change": 0.0, "rel_change_stderr": 0.01}])
+    assert pc["rel_change"] == pytest.approx(0.005) and pc["rel_change_stderr"] == pytest.approx(0.01 / np.sqrt(2))
