@@ -227,7 +227,7 @@ def mu(speed, law: str, mu_S: float, mu_K: float, v_c: float):
     speed : float or array-like
         slip speed |v| >= 0 (units of √(E/ρ) in the block and sheet models).
     law : str
-        a registered law (``REGISTRY``: ``"hyperbolic"``, ``"exponential"``, ``"amontons"``, ``"linear"``).
+        a registered law (a name in :data:`LAWS`).
     mu_S, mu_K : float
         static and kinetic coefficients.
     v_c : float
@@ -247,24 +247,8 @@ def mu(speed, law: str, mu_S: float, mu_K: float, v_c: float):
 
 
 def dmu(speed, law: str, mu_S: float, mu_K: float, v_c: float):
-    """Derivative dμ/d|v| (≤ 0: velocity weakening).
-
-    Parameters
-    ----------
-    speed : float or array-like
-        slip speed |v| >= 0 (units of √(E/ρ) in the block and sheet models).
-    law : str
-        a registered law (``REGISTRY``: ``"hyperbolic"``, ``"exponential"``, ``"amontons"``, ``"linear"``).
-    mu_S, mu_K : float
-        static and kinetic coefficients.
-    v_c : float
-        the law's characteristic speed (units of ``speed``).
-
-    Returns
-    -------
-    float or numpy.ndarray
-        dμ/d|v| (units of 1/``speed``), the shape of ``speed``.
-    """
+    """Derivative dμ/d|v| (≤ 0: velocity weakening), in units of 1/``speed``, the shape of
+    ``speed``; parameters and errors as for :func:`mu`."""
     return _apply(speed, law, mu_S, mu_K, v_c, 1)
 
 

@@ -141,26 +141,12 @@ def run_gw(cfg, out: Path, force: bool = False, progress: bool = False) -> dict:
     The folder holds ``config.toml``, ``gw_table.csv`` (d, W, A_r, F, μ in the config's units), the
     log–log plots of A_r(W), F(W), μ(W) and ``summary.json``.
 
-    Parameters
-    ----------
-    cfg : GWConfig
-        a validated config (:func:`frictionfem.asperity.config.load_config`).
-    out : path
-        the run folder to write.
-    force : bool
-        write into an existing non-empty run folder.
-    progress : bool
-        show a progress bar (unused: the table takes seconds).
-
-    Returns
-    -------
-    dict
-        the summary written as ``summary.json`` last (:func:`summarise`: ranges and log–log slopes), with ``run_dir`` (the folder).
-
-    Raises
-    ------
-    frictionfem.io.rundir.RunDirExists
-        when ``out`` exists, is not empty and ``force`` is false.
+    ``cfg`` is a validated config; ``out``, ``force`` and ``progress`` are the runner contract that
+    every model's command calls (:func:`frictionfem.cli_options.model_command`): the run folder,
+    whether an existing non-empty one may be written into (else
+    :class:`frictionfem.io.rundir.RunDirExists`), and a progress bar (unused: the table takes
+    seconds). Returns the summary written last as ``summary.json`` (:func:`summarise`: ranges and
+    log–log slopes), with ``run_dir``.
     """
     run_dir = rundir.start_run(out, cfg.to_toml(), force=force)
     t0 = time.perf_counter()

@@ -524,18 +524,9 @@ class ExplicitStepper:
         self.n_substeps = 0
 
     def run(self, t_end=math.inf):
-        """Advance from rest in compiled chunks of about :attr:`record_dt`, yielding one :class:`StepState` per chunk.
-
-        Parameters
-        ----------
-        t_end : float
-            time at which to stop (units of H√(ρ/E)); by default the caller stops the iteration.
-
-        Yields
-        ------
-        StepState
-            the state at the end of each chunk, with in ``extra`` what the chunk saw (largest F_T,
-            nodes that slipped, whole base slipping).
+        """Advance from rest in compiled chunks of about :attr:`record_dt` up to ``t_end`` (as for
+        :meth:`ImplicitStepper.run`), yielding one :class:`StepState` per chunk: the state at its end,
+        with in ``extra`` what the chunk saw (largest F_T, nodes that slipped, whole base slipping).
 
         Raises
         ------

@@ -179,26 +179,12 @@ def run_impact(cfg, out: Path, force: bool = False, progress: bool = False) -> d
     with the closed forms), ``oblique_impacts.csv`` (ψ_f(ψ_i), e_t, e(sin γ)), the plots and
     ``summary.json``; SI units.
 
-    Parameters
-    ----------
-    cfg : ImpactConfig
-        a validated config (:func:`frictionfem.granular.impact.config.load_config`).
-    out : path
-        the run folder to write.
-    force : bool
-        write into an existing non-empty run folder.
-    progress : bool
-        show a progress bar (accepted for the common runner signature; the sweeps take seconds).
-
-    Returns
-    -------
-    dict
-        the summary written as ``summary.json`` last (:func:`summarise`), with ``run_dir`` (the folder).
-
-    Raises
-    ------
-    frictionfem.io.rundir.RunDirExists
-        when ``out`` exists, is not empty and ``force`` is false.
+    ``cfg`` is a validated config; ``out``, ``force`` and ``progress`` are the runner contract that
+    every model's command calls (:func:`frictionfem.cli_options.model_command`): the run folder,
+    whether an existing non-empty one may be written into (else
+    :class:`frictionfem.io.rundir.RunDirExists`), and a progress bar (unused: the sweeps take
+    seconds). Returns the summary written last as ``summary.json`` (:func:`summarise`), with
+    ``run_dir``.
     """
     from ...io import rundir
     run_dir = rundir.start_run(out, cfg.to_toml(), force=force)

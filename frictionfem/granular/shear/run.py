@@ -281,26 +281,12 @@ def run_shear(cfg, out: Path, force: bool = False, progress: bool = False) -> di
     ``output.series``), ``events.csv``, ``pdf.csv``, the plots and ``summary.json``; simulation
     units (``docs/granular_shear.md``).
 
-    Parameters
-    ----------
-    cfg : ShearConfig
-        a validated config (:func:`frictionfem.granular.shear.config.load_config`).
-    out : path
-        the run folder to write.
-    force : bool
-        write into an existing non-empty run folder.
-    progress : bool
-        show a progress bar of the shear phase.
-
-    Returns
-    -------
-    dict
-        the summary written as ``summary.json`` last (:func:`summarise`: slip events, β′ fits, averages, momentum balance), with ``run_dir`` (the folder).
-
-    Raises
-    ------
-    frictionfem.io.rundir.RunDirExists
-        when ``out`` exists, is not empty and ``force`` is false.
+    ``cfg`` is a validated config; ``out``, ``force`` and ``progress`` are the runner contract that
+    every model's command calls (:func:`frictionfem.cli_options.model_command`): the run folder,
+    whether an existing non-empty one may be written into (else
+    :class:`frictionfem.io.rundir.RunDirExists`), and a progress bar of the shear phase. Returns the
+    summary written last as ``summary.json`` (:func:`summarise`: slip events, β′ fits, averages,
+    momentum balance), with ``run_dir``.
     """
     from ...io import rundir
     run_dir = rundir.start_run(out, cfg.to_toml(), force=force)
