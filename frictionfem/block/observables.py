@@ -70,6 +70,11 @@ HISTORY_COLUMNS = ("step", "t", "dt", "U", "F_T", "F_N", "N_sum", "ratio", "ell"
 
 @dataclass
 class Cycle:
+    """One stick-slip cycle of the run, from the end of a bulk slip (or the start of the push) to the end
+    of the next: its start, its peak F_T/F_N (μ_M of the cycle, with t and U), the bulk event's start
+    and end times, ``ell_qs`` the last quasi-static front before the fast one, ``armed`` (the trailing
+    node was stuck at some step), and the F_T/F_N and ℓ histories of the loading phase.
+    """
     start_step: int
     start_t: float
     start_U: float = 0.0
@@ -136,6 +141,16 @@ class Observer:
         return sum(1 for e in self.events if not math.isnan(e["end_t"]))
 
     def observe(self, s) -> None:
+        """Read one accepted step and update every observable; never changes the state.
+
+        Parameters
+        ----------
+        s : frictionfem.block.steppers.StepState
+            the step's state as the stepper yielded it.
+
+        Afterwards ``new_events`` lists what this step started or ended (``"bulk_start"``,
+        ``"bulk_end"``, ``"precursor"``), which the run loop uses to stop and to snapshot.
+        """
         ops = self.ops
         self.n_steps += 1
         self.new_events = []
@@ -408,6 +423,16 @@ class Observer:
 
     # -- results ---------------------------------------------------------------------
     def energy(self, u, v) -> dict:
+        """The energy budget at the state (u, v), per unit depth in E·H².
+
+        Returns
+        -------
+        dict
+            ``work_in`` (rod + pressure), ``work_rod``, ``work_pressure``, ``elastic``, ``kinetic``,
+            ``viscous``, ``friction``, ``numerical`` (the integrator's dissipation), ``residual_rel``
+            and ``residual_rel_physical`` (the unbalance over ``work_in``, with and without the
+            numerical term).
+        """
         ops = self.ops
         el = 0.5 * float(u @ (ops.K @ u))
         ke = 0.5 * float(v @ (ops.m * v))
@@ -421,6 +446,10 @@ class Observer:
                 "residual_rel_physical": out / scale}
 
     def summary(self) -> dict:
+        """The run's observables for ``summary.json``: ``mu_M`` per cycle, ``mu_M_first``,
+        ``mu_M_steady`` (+ ``_stderr``), ``ell_c`` and ``ell_c_two_line`` per cycle, ``precursors``,
+        ``events``, ``n_slip_events``, ``F_N``, … (see the module docstring for the definitions).
+        """
         done = [c for c in self.cycles if not math.isnan(c.event_end_t) or not math.isnan(c.event_start_t)]
         mu_M = [c.peak_ratio for c in done]
         ell_c_qs, ell_c_2l = [], []
@@ -455,6 +484,10 @@ class Observer:
         }
 
     def arrays(self):
+        """The recorded arrays: ``(history, interface)``, two dicts of numpy arrays — the history
+        columns (one value per recorded step) and the base x–t arrays (``x``, ``t``, ``slip``,
+        ``slip_rate``, ``tau``, ``p``, ``stuck``, ``lifted``).
+        """
         h = {k: np.asarray(v) for k, v in self.hist.items()}
         fi = {k: np.asarray(v) for k, v in self.iface.items()}
         fi["x"] = self.x.copy()

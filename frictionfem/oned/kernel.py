@@ -322,6 +322,7 @@ def run(law_id, prm, iprm, Kb, Cb, muu, k0, c0, K0row, C0row, mass0, fr, fr_node
 
     prm  = [mu_S, mu_K, v_c, V, ramp, F_N, L, P, h, dt_min, dt_max, dt_event, rtol, U_max,
             fast_rate, min_prec, kick, L**3]
+
     iprm = [bw, lag, kinetic, moment, max_iter, max_steps, n_slip_events, interface_every]
     cyc[c] = [start_t, start_U, peak_ratio, peak_t, peak_U, event_start_t, event_end_t, ell_qs]
     ev[e] = [start_t, start_U, end_t, end_U, ratio_at_start]; prec[k] = [t, U, ratio, length, cycle];

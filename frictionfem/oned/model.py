@@ -112,6 +112,14 @@ class Sheet:
         self.Kband, self.Cband = _bands(self)      # Kuu, Cuu in band storage (the stiffness product of a step)
 
     def pressure(self, F_T: float) -> np.ndarray:
+        """Base pressure p(x) at the nodes for the rod force ``F_T`` (units of E), by ``oned.pressure_profile``:
+        uniform P_ext, linear 2 P_ext x/L, or P_ext plus the moment of the rod force at height h.
+
+        Raises
+        ------
+        TensileContact
+            when the moment-balanced profile turns tensile somewhere.
+        """
         cfg = self.cfg
         P, L = cfg.loading.P_ext, self.L
         prof = cfg.oned.pressure_profile
@@ -127,6 +135,7 @@ class Sheet:
         return p
 
     def banded(self, dt: float) -> np.ndarray:
+        """The step matrix M/Δt + C + Δt K of the free dofs in LAPACK banded storage, shape (2 bw + 1, n)."""
         return to_band(np.diag(self.muu / dt) + self.Cuu + dt * self.Kuu, self.bw)
 
 
