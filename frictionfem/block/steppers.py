@@ -519,7 +519,7 @@ class ExplicitStepper:
         self.dt = cfg.solver.cfl * stable_dt(ops)
         self.chunk = max(1, int(round(self.record_dt / self.dt)))
         # slip speed above which a base node counts as unstuck for the front tip (only recorded)
-        self.front_threshold = float(getattr(getattr(cfg, "fronts", None), "threshold", 1e-6))
+        self.front_threshold = cfg.fronts.threshold
         self.timing = {"step": 0.0}
         self.n_substeps = 0
 
