@@ -30,7 +30,7 @@ def _ops():
 
 def _cfg():
     return NS(geometry=NS(L=L), loading=NS(P_ext=0.01, V=1e-4), friction=NS(v_c=1e-3),
-              output=NS(history_every=1))
+              output=NS(history_every=1), fronts=NS(threshold=1e-6, smoothing=0.25))
 
 
 def _step(k, t, ratio, unstuck, vmax=5e-5):

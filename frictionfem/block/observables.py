@@ -291,9 +291,8 @@ class Observer:
 
     # -- rupture fronts (issue 19): read the step, never change it ---------------------
     def _init_fronts(self) -> None:
-        fr = getattr(self.cfg, "fronts", None)
-        self.front_threshold = float(getattr(fr, "threshold", 1e-6))
-        self.front_smoothing = float(getattr(fr, "smoothing", 0.25 * getattr(self.cfg.geometry, "H", 1.0)))
+        self.front_threshold = float(self.cfg.fronts.threshold)
+        self.front_smoothing = float(self.cfg.fronts.smoothing)
         try:
             self.wave_speeds = _fk.wave_speeds_of(self.cfg)
         except (AttributeError, ValueError):      # a config without a [material] section (tests)
