@@ -3,9 +3,12 @@
 A sweep file (TOML)::
 
     base = "models/otsuki2013_2d.toml"   # the model file every point starts from
-    kind = "block"                       # "block" (2D FEM) or "oned" (1D sheet)
+    kind = "block"                       # "block" (2D FEM), "oned" (1D sheet) or "shear" (granular layer)
     out = "runs/sweeps/load"             # optional; the CLI's --out wins
     description = "free text"            # optional
+    ensemble = 4                         # optional, block only: every point an ensemble of 4 runs
+    perturbation = 1e-6                  # optional (default 1e-6): relative top-pressure perturbation
+    ensemble_seed = 0                    # optional (default 0): member i uses default_rng(seed + i)
 
     [set]                                # fixed overrides (dotted keys, TOML values)
     "mesh.element_size" = 0.1
@@ -21,8 +24,21 @@ A sweep file (TOML)::
 
 Defaults added by the sweep unless the sweep file sets the key itself (in ``[set]``, ``[grid]``
 or ``[[points]]``): for ``kind = "block"`` ``loading.n_slip_events = max(base value, 4)`` (so
-that ``mu_M_steady`` averages >= 3 cycles) and ``output.vtk = false``; for both kinds nothing
-else.  Every point's resolved configuration is validated before anything runs.
+that ``mu_M_steady`` averages >= 3 cycles) and ``output.vtk = false``; for the other kinds nothing.
+Every point's resolved configuration is validated before anything runs.
+
+``kind = "shear"`` (the sheared granular layer, :mod:`frictionfem.granular.shear`): the keys are the
+shear model's (``plate.W``, ``plate.k``, ``grains.seed``, ...) and a row holds its observables
+(:data:`SHEAR_COLUMNS`: the number of slip events, β′ of the force drops and of the plate slips
+with their errors, the mean and mean-peak friction force, F/W, the stick fraction).
+
+``ensemble = N`` (block only) runs every point as an ensemble of N copies whose top pressure per
+node is perturbed by a relative ``perturbation`` (:func:`frictionfem.block.run.simulate_ensemble`):
+the point folder holds ``member_000/`` … and ``ensemble.json`` (written last: it marks the point
+done), and a row gets :data:`ENSEMBLE_COLUMNS` (``mu_M_first_mean``, ``_std``, ``_sem``, ``_min``,
+``_max``, the same of ``mu_M_steady``, ...) besides the usual columns, which then hold the ensemble
+means (``mu_M_steady_stderr``: the mean over members of each member's cycle standard error, as in a
+plain sweep, so fits weigh alike).  The ensemble settings are part of the point's hash.
 
 Layout of the output folder ``DIR``::
 
@@ -31,8 +47,10 @@ Layout of the output folder ``DIR``::
     DIR/points/<hash>/failed.json  written instead when the run raised (error + traceback)
     DIR/results.csv                one row per point, rewritten atomically after each completion
 
-A point is keyed by ``sha256(kind + "\\n" + cfg.to_toml())`` (first 16 hex digits), so a rerun
-skips points whose ``summary.json`` exists and retries failed or unfinished ones.
+A point is keyed by ``sha256(kind + "\\n" + cfg.to_toml())`` (first 16 hex digits; an ensemble
+appends its size, perturbation and seed), so a rerun skips points whose ``summary.json`` (ensemble:
+``ensemble.json``) exists and retries failed or unfinished ones (an unfinished ensemble keeps its
+finished members).
 
 Python API::
 
@@ -59,14 +77,26 @@ from .schema import ConfigError
 from .io import rundir
 
 __all__ = ["Sweep", "Point", "SweepResult", "load_sweep", "sweep_from_dict", "run_sweep", "point_hash",
-           "expand_grid", "read_results", "RESULT_COLUMNS", "KINDS"]
+           "expand_grid", "read_results", "result_columns", "RESULT_COLUMNS", "ENSEMBLE_COLUMNS", "SHEAR_COLUMNS",
+           "KINDS"]
 
-KINDS = ("block", "oned")
-TOP_KEYS = ("base", "kind", "out", "description", "set", "grid", "points")
+KINDS = ("block", "oned", "shear")
+TOP_KEYS = ("base", "kind", "out", "description", "set", "grid", "points", "ensemble", "perturbation",
+            "ensemble_seed")
 #: result columns after the varied parameters
 RESULT_COLUMNS = ("F_N", "P_ext", "L", "mu_S", "mu_K", "mu_M_first", "mu_M_steady", "mu_M_steady_stderr",
                   "ell_c", "ell_c_two_line", "ell_c_theory", "mu_M_theory", "n_precursors", "n_slip_events",
                   "stop_reason", "status", "error", "wall_time_s", "hash", "run_dir")
+#: extra columns of an ensemble sweep: statistics over the members of each point
+ENSEMBLE_COLUMNS = ("ensemble_n", "perturbation",
+                    "mu_M_first_mean", "mu_M_first_std", "mu_M_first_sem", "mu_M_first_min", "mu_M_first_max",
+                    "mu_M_steady_mean", "mu_M_steady_std", "mu_M_steady_sem", "mu_M_steady_min", "mu_M_steady_max",
+                    "n_slip_events_mean", "n_slip_events_std", "t_at_mu_M_first_mean", "t_at_mu_M_first_std")
+#: result columns of a shear sweep (after the varied parameters)
+SHEAR_COLUMNS = ("W", "k", "v", "n_free", "n_events", "n_events_from_stick", "stick_fraction", "stick_slip",
+                 "beta_force", "beta_force_err", "beta_force_n", "beta_displacement", "beta_displacement_err",
+                 "beta_displacement_n", "F_mean", "F_mean_sem", "F_max_mean", "F_max_sem", "friction_coefficient",
+                 "status", "error", "wall_time_s", "hash", "run_dir")
 BLOCK_MIN_SLIP_EVENTS = 4
 #: columns of results.csv that are always text
 TEXT_COLUMNS = ("status", "error", "stop_reason", "hash", "run_dir")
@@ -79,6 +109,8 @@ TEXT_COLUMNS = ("status", "error", "stop_reason", "hash", "run_dir")
 def _validate(kind: str, raw: dict):
     if kind == "block":
         from .block.config import validate
+    elif kind == "shear":
+        from .granular.shear.config import validate
     else:
         from .oned.config import validate
     return validate(raw)
@@ -89,7 +121,10 @@ def _known_keys(kind: str) -> dict[str, tuple[str, ...]]:
         from .block.config import SECTIONS
         from dataclasses import fields
         return {s: tuple(f.name for f in fields(c)) for s, c in SECTIONS.items()}
-    from .oned.config import SCHEMA
+    if kind == "shear":
+        from .granular.shear.config import SCHEMA
+    else:
+        from .oned.config import SCHEMA
     return {s: tuple(k) for s, k in SCHEMA.items()}
 
 
@@ -112,9 +147,14 @@ def _check_dotted(kind: str, dotted: Any, where: str) -> str:
     return dotted
 
 
-def point_hash(kind: str, cfg) -> str:
-    """Key of a point: first 16 hex digits of sha256(kind + newline + resolved TOML)."""
-    return hashlib.sha256((kind + "\n" + cfg.to_toml()).encode("utf-8")).hexdigest()[:16]
+def point_hash(kind: str, cfg, ensemble: tuple | None = None) -> str:
+    """Key of a point: first 16 hex digits of sha256(kind + newline + resolved TOML), with
+    ``ensemble = (n, perturbation, seed)`` appended as a last line for an ensemble point."""
+    text = kind + "\n" + cfg.to_toml()
+    if ensemble is not None:
+        n, eps, seed = ensemble
+        text += f"\nensemble n={int(n)} perturbation={float(eps)!r} seed={int(seed)}"
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
 
 
 def expand_grid(grid: Mapping[str, list]) -> list[dict]:
@@ -156,11 +196,14 @@ class Sweep:
     description: str = ""
     origin: str = ""
     defaults: dict = field(default_factory=dict)   # what the sweep added by default
+    ensemble: tuple | None = None                  # (n, perturbation, seed) of an ensemble sweep, else None
 
     def to_dict(self) -> dict:
-        """The sweep as written to ``sweep.json``: base, kind, description, set, defaults added, varied keys, points."""
+        """The sweep as written to ``sweep.json``: base, kind, description, set, defaults added, varied keys,
+        the ensemble (n, perturbation, seed; null for single runs), points."""
+        ens = None if self.ensemble is None else dict(zip(("n", "perturbation", "seed"), self.ensemble))
         return {"base": str(self.base), "kind": self.kind, "description": self.description, "set": self.fixed,
-                "defaults_added": self.defaults, "varied": self.varied,
+                "defaults_added": self.defaults, "varied": self.varied, "ensemble": ens,
                 "points": [{"hash": p.hash, **p.params} for p in self.points]}
 
 
@@ -183,10 +226,12 @@ def sweep_from_dict(data: Mapping[str, Any], origin: str | Path = "<sweep>", bas
     Parameters
     ----------
     data : mapping
-        what a sweep TOML holds: ``base`` (model file), ``kind`` (``"block"`` or ``"oned"``),
-        optional ``out``, ``description``, ``set`` (fixed overrides ``{"section.key": value}``)
-        and either ``grid`` (``{"section.key": [values]}``, Cartesian product) or ``points``
-        (a list of ``{"section.key": value}``).
+        what a sweep TOML holds: ``base`` (model file), ``kind`` (``"block"``, ``"oned"`` or
+        ``"shear"``), optional ``out``, ``description``, ``set`` (fixed overrides
+        ``{"section.key": value}``) and either ``grid`` (``{"section.key": [values]}``, Cartesian
+        product) or ``points`` (a list of ``{"section.key": value}``); block only: ``ensemble``
+        (N >= 1 runs a point), ``perturbation`` (0 <= EPS < 1e-2, default 1e-6), ``ensemble_seed``
+        (>= 0, default 0).
     origin : str or path
         where the data came from, for messages.
     base_dir : path or None
@@ -201,7 +246,7 @@ def sweep_from_dict(data: Mapping[str, Any], origin: str | Path = "<sweep>", bas
     ------
     ConfigError
         naming every problem at once: an unknown top-level key or kind, a missing base file, an
-        unknown or invalid key or value in any point.
+        unknown or invalid key or value in any point, an ensemble size or perturbation out of range.
     """
     where = str(origin)
     if not isinstance(data, Mapping):
@@ -215,6 +260,7 @@ def sweep_from_dict(data: Mapping[str, Any], origin: str | Path = "<sweep>", bas
     kind = data.get("kind", "block")
     if kind not in KINDS:
         raise ConfigError(f"{where}: kind = {kind!r} is not allowed; allowed: {', '.join(map(repr, KINDS))}")
+    ensemble = _ensemble_of(data, kind, where)
     base_dir = Path(base_dir) if base_dir is not None else Path(".")
     base = _resolve_base(data["base"], base_dir)
     try:
@@ -275,7 +321,7 @@ def sweep_from_dict(data: Mapping[str, Any], origin: str | Path = "<sweep>", bas
         except ConfigError as e:
             problems.append(f"point #{i + 1} {combo}: {e}")
             continue
-        h = point_hash(kind, cfg)
+        h = point_hash(kind, cfg, ensemble)
         if h in seen:
             problems.append(f"point #{i + 1} {combo} resolves to the same configuration as point #{seen[h] + 1}")
             continue
@@ -288,7 +334,26 @@ def sweep_from_dict(data: Mapping[str, Any], origin: str | Path = "<sweep>", bas
         raise ConfigError(f"{where}: 'out' must be a string (a folder)")
     return Sweep(base=base, kind=kind, fixed={**defaults, **fixed}, varied=varied, points=points,
                  out=Path(out) if out else None, description=str(data.get("description", "")), origin=where,
-                 defaults=defaults)
+                 defaults=defaults, ensemble=ensemble)
+
+
+def _ensemble_of(data: Mapping[str, Any], kind: str, where: str) -> tuple | None:
+    """(n, perturbation, seed) of the top-level ``ensemble``, ``perturbation``, ``ensemble_seed``, or None."""
+    from .block.run import DEFAULT_PERTURBATION, SWEEP_NAMES, check_ensemble
+    given = [k for k in SWEEP_NAMES if k in data]
+    if not given:
+        return None
+    if "ensemble" not in data:
+        raise ConfigError(f"{where}: {', '.join(map(repr, given))} given without 'ensemble' (the ensemble size N, "
+                          "an integer 1 <= N <= 10000)")
+    if kind != "block":
+        raise ConfigError(f"{where}: 'ensemble' is only for kind = 'block' (got kind = {kind!r})")
+    n, eps, seed = data["ensemble"], data.get("perturbation", DEFAULT_PERTURBATION), data.get("ensemble_seed", 0)
+    try:
+        check_ensemble(n, eps, seed, names=SWEEP_NAMES)
+    except ConfigError as e:
+        raise ConfigError.from_problems(e.problems, context=where) from None
+    return int(n), float(eps), int(seed)
 
 
 def load_sweep(path: str | Path) -> Sweep:
@@ -322,28 +387,52 @@ def _run_oned(cfg, out: Path):
     return run_oned(cfg, out, force=True, progress=False)
 
 
+def _run_shear(cfg, out: Path):
+    from .granular.shear.run import run_shear
+    return run_shear(cfg, out, force=True, progress=False)
+
+
+def _run_block_ensemble(cfg, out: Path, ensemble: tuple):
+    from .block.run import simulate_ensemble
+    n, eps, seed = ensemble
+    return simulate_ensemble(cfg, n, out=out, perturbation=eps, seed=seed, resume=True, progress=False)
+
+
 #: kind -> callable(cfg, run_dir) that writes the run folder (summary.json last); tests may patch it
-RUNNERS: dict[str, Callable] = {"block": _run_block, "oned": _run_oned}
+RUNNERS: dict[str, Callable] = {"block": _run_block, "oned": _run_oned, "shear": _run_shear}
+#: kind -> callable(cfg, run_dir, (n, perturbation, seed)) that writes an ensemble folder (ensemble.json last)
+ENSEMBLE_RUNNERS: dict[str, Callable] = {"block": _run_block_ensemble}
 
 
-def run_point(kind: str, toml_text: str, run_dir: str) -> dict:
-    """Run one point into ``run_dir``; never raises: returns {"status": "ok"|"failed", ...}."""
+def done_file(ensemble) -> str:
+    """The file whose presence marks a finished point: ``summary.json``, or ``ensemble.json`` for an ensemble."""
+    return "summary.json" if ensemble is None else "ensemble.json"
+
+
+def run_point(kind: str, toml_text: str, run_dir: str, ensemble: tuple | None = None) -> dict:
+    """Run one point into ``run_dir`` (an ensemble of ``ensemble = (n, perturbation, seed)``, if given);
+    never raises: returns {"status": "ok"|"failed", ...}."""
     import warnings
     rd = Path(run_dir)
     t0 = time.perf_counter()
+    marker = done_file(ensemble)
     try:
         cfg = _validate(kind, tomllib.loads(toml_text))
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            RUNNERS[kind](cfg, rd)
-        if not (rd / "summary.json").is_file():
-            raise RuntimeError("the run returned without writing summary.json")
+            if ensemble is None:
+                RUNNERS[kind](cfg, rd)
+            else:
+                ENSEMBLE_RUNNERS[kind](cfg, rd, tuple(ensemble))
+        if not (rd / marker).is_file():
+            raise RuntimeError(f"the run returned without writing {marker}")
+        (rd / "failed.json").unlink(missing_ok=True)
         return {"status": "ok", "error": "", "run_dir": str(rd)}
     except Exception as e:  # noqa: BLE001 -- a failing point must not stop the others
         err = f"{type(e).__name__}: {e}"
         try:
             rd.mkdir(parents=True, exist_ok=True)
-            (rd / "summary.json").unlink(missing_ok=True)
+            (rd / marker).unlink(missing_ok=True)
             rundir.write_json_atomic(rd / "failed.json", {"error": err, "traceback": traceback.format_exc(),
                                                           "wall_time_s": time.perf_counter() - t0})
         except Exception:  # noqa: BLE001
@@ -362,6 +451,80 @@ def _f(x) -> float:
         return math.nan
 
 
+def result_columns(sw: Sweep) -> tuple[str, ...]:
+    """The result columns of a sweep's rows (after the varied keys): :data:`RESULT_COLUMNS`, plus
+    :data:`ENSEMBLE_COLUMNS` for an ensemble sweep; :data:`SHEAR_COLUMNS` for ``kind = "shear"``."""
+    if sw.kind == "shear":
+        return SHEAR_COLUMNS
+    return RESULT_COLUMNS + (ENSEMBLE_COLUMNS if sw.ensemble is not None else ())
+
+
+def _failed_row(row: dict, rd: Path) -> dict:
+    ffile = rd / "failed.json"
+    if ffile.is_file():
+        try:
+            fj = json.loads(ffile.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            fj = {"error": "failed (unreadable failed.json)"}
+        row.update(status="failed", error=str(fj.get("error", "")).replace("\n", " "),
+                   wall_time_s=_f(fj.get("wall_time_s")))
+    return row
+
+
+def _shear_row(sw: Sweep, p: Point, rd: Path, row: dict) -> dict:
+    cfg = p.config
+    row.update({c: math.nan for c in SHEAR_COLUMNS})
+    row.update({"W": cfg.plate.W, "k": cfg.plate.k, "v": cfg.plate.v, "hash": p.hash, "run_dir": str(rd),
+                "error": "", "status": "pending"})
+    sfile = rd / "summary.json"
+    if not sfile.is_file():
+        return _failed_row(row, rd)
+    try:
+        s = json.loads(sfile.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as e:
+        row.update(status="failed", error=f"unreadable summary.json: {e}")
+        return row
+    fits = s.get("fits") or {}
+    for name in ("force", "displacement"):
+        f = fits.get(name) or {}
+        row.update({f"beta_{name}": _f(f.get("beta")), f"beta_{name}_err": _f(f.get("err")),
+                    f"beta_{name}_n": _f(f.get("n"))})
+    row.update({k: _f(s.get(k)) for k in ("n_free", "n_events", "n_events_from_stick", "stick_fraction", "F_mean",
+                                          "F_mean_sem", "F_max_mean", "F_max_sem", "friction_coefficient")})
+    row.update(stick_slip=_f(s.get("stick_slip")), status="ok",
+               wall_time_s=_f(s.get("shear_wall_s")) + _f(s.get("pack_wall_s")))
+    return row
+
+
+def _ensemble_row(rd: Path, row: dict) -> dict:
+    efile = rd / "ensemble.json"
+    if not efile.is_file():
+        return _failed_row(row, rd)
+    try:
+        e = json.loads(efile.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as err:
+        row.update(status="failed", error=f"unreadable ensemble.json: {err}")
+        return row
+    st = e.get("stats") or {}
+
+    def g(q, k):
+        return _f((st.get(q) or {}).get(k))
+    for q in ("mu_M_first", "mu_M_steady"):
+        for k in ("mean", "std", "sem", "min", "max"):
+            row[f"{q}_{k}"] = g(q, k)
+    for q in ("n_slip_events", "t_at_mu_M_first"):
+        for k in ("mean", "std"):
+            row[f"{q}_{k}"] = g(q, k)
+    members = e.get("members") or []
+    row.update({"ensemble_n": e.get("n", len(members)), "perturbation": _f(e.get("perturbation")),
+                "mu_M_first": g("mu_M_first", "mean"), "mu_M_steady": g("mu_M_steady", "mean"),
+                "mu_M_steady_stderr": g("mu_M_steady_stderr", "mean"), "ell_c": g("ell_c_first", "mean"),
+                "ell_c_two_line": g("ell_c_two_line_first", "mean"), "n_precursors": g("n_precursors", "mean"),
+                "n_slip_events": g("n_slip_events", "mean"), "stop_reason": ";".join(e.get("stop_reasons") or []),
+                "wall_time_s": _f(e.get("wall_time_s")), "status": "ok"})
+    return row
+
+
 def point_row(sw: Sweep, p: Point, out: Path) -> dict:
     """The results.csv row of a point, from its run folder (status ok/failed/pending)."""
     rd = p.run_dir(out)
@@ -369,10 +532,14 @@ def point_row(sw: Sweep, p: Point, out: Path) -> dict:
     row: dict[str, Any] = {k: v for k, v in p.params.items()}
     for k in sw.varied:
         row.setdefault(k, _get(cfg, k))
-    row.update({c: math.nan for c in RESULT_COLUMNS})
+    if sw.kind == "shear":
+        return _shear_row(sw, p, rd, row)
+    row.update({c: math.nan for c in result_columns(sw)})
     row.update({"P_ext": cfg.loading.P_ext, "L": cfg.geometry.L, "mu_S": cfg.friction.mu_S,
                 "mu_K": cfg.friction.mu_K, "F_N": cfg.loading.P_ext * cfg.geometry.L, "hash": p.hash,
                 "run_dir": str(rd), "error": "", "stop_reason": "", "status": "pending"})
+    if sw.ensemble is not None:
+        return _ensemble_row(rd, row)
     sfile, ffile = rd / "summary.json", rd / "failed.json"
     if sfile.is_file():
         try:
@@ -399,8 +566,9 @@ def point_row(sw: Sweep, p: Point, out: Path) -> dict:
     return row
 
 
-def write_results(rows: list[dict], path: Path, varied: list[str]) -> Path:
-    cols = list(varied) + [c for c in RESULT_COLUMNS if c not in varied]
+def write_results(rows: list[dict], path: Path, varied: list[str], columns=RESULT_COLUMNS) -> Path:
+    """Write the rows as ``results.csv`` (atomically): the varied keys, then ``columns``."""
+    cols = list(varied) + [c for c in columns if c not in varied]
     return rundir.write_csv_atomic(path, {c: [r.get(c) for r in rows] for c in cols})
 
 
@@ -497,11 +665,11 @@ def run_sweep(sweep: Sweep | str | Path, jobs: int = 1, scheduler: str | None = 
     csv_path = outd / "results.csv"
 
     def flush():
-        write_results([rows[p.hash] for p in sw.points], csv_path, sw.varied)
+        write_results([rows[p.hash] for p in sw.points], csv_path, sw.varied, result_columns(sw))
 
     flush()
     by_hash = {p.hash: p for p in todo}
-    tasks = [(sw.kind, p.config.to_toml(), str(p.run_dir(outd)), p.hash) for p in todo]
+    tasks = [(sw.kind, p.config.to_toml(), str(p.run_dir(outd)), sw.ensemble, p.hash) for p in todo]
     n_ok = n_fail = 0
     bar = None
     if progress and todo:
@@ -529,23 +697,23 @@ def run_sweep(sweep: Sweep | str | Path, jobs: int = 1, scheduler: str | None = 
             from dask.distributed import Client, as_completed
             with Client(scheduler) as client:
                 futs = {}
-                for kind, text, rd, h in tasks:
-                    futs[client.submit(run_point, kind, text, rd, key=f"frictionfem-point-{h}", pure=False)] = h
+                for kind, text, rd, ens, h in tasks:
+                    futs[client.submit(run_point, kind, text, rd, ens, key=f"frictionfem-point-{h}", pure=False)] = h
                 for fut in as_completed(list(futs)):
                     try:
                         rec = fut.result()
                     except Exception as e:  # noqa: BLE001 -- worker died etc.
                         rec = {"status": "failed", "error": f"{type(e).__name__}: {e}"}
-                        _mark_failed(Path(dict((t[3], t[2]) for t in tasks)[futs[fut]]), rec["error"])
+                        _mark_failed(Path(dict((t[4], t[2]) for t in tasks)[futs[fut]]), rec["error"])
                     done(futs[fut], rec)
         elif jobs == 1 or len(tasks) == 1:
-            for kind, text, rd, h in tasks:
-                done(h, run_point(kind, text, rd))
+            for kind, text, rd, ens, h in tasks:
+                done(h, run_point(kind, text, rd, ens))
         else:
             from joblib import Parallel, delayed
 
-            def one(kind, text, rd, h):
-                return h, run_point(kind, text, rd)
+            def one(kind, text, rd, ens, h):
+                return h, run_point(kind, text, rd, ens)
             par = Parallel(n_jobs=min(jobs, len(tasks)), return_as="generator_unordered")
             for h, rec in par(delayed(one)(*t) for t in tasks):
                 done(h, rec)

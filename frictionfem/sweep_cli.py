@@ -53,6 +53,10 @@ def sweep_command(
                    f"{', '.join(sw.varied) or '(none)'}; folder: {sw.out}")
         if sw.defaults:
             typer.echo("sweep defaults added: " + ", ".join(f"{k}={v}" for k, v in sw.defaults.items()))
+        if sw.ensemble is not None:
+            n, eps, seed = sw.ensemble
+            typer.echo(f"ensemble: {n} runs a point (perturbation {eps:g} of the top pressure per node, seed {seed}); "
+                       "results.csv holds the means and <column>_mean/_std/_sem/_min/_max")
     try:
         res = run_sweep(sw, jobs=jobs, scheduler=scheduler, progress=not quiet)
     except ConfigError as e:

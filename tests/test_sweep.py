@@ -190,6 +190,44 @@ def test_dask_local_cluster(tmp_path):
     assert all(r["status"] == "ok" and math.isfinite(r["mu_M_first"]) for r in rows)
 
 
+SHEAR = str(ROOT / "models" / "granular_shear.toml")
+TINY_SHEAR = {"grains.n": 40, "cell.Lx": 8.0, "plate.k": 0.01, "plate.v": 0.01, "run.t_pack": 300.0,
+              "run.t_shear": 3000.0, "run.t_transient": 200.0, "events.threshold": 1e-3, "events.min_tail": 2,
+              "events.cutoff_factor": 1.0, "output.plots": False}
+
+
+def test_shear_sweep_rows_from_the_summaries_and_resume(tmp_path):
+    """kind = "shear": two loads of a tiny sheared layer through the CLI; each row holds the point's
+    summary.json observables; a second run does no work; a shear key is checked like any other."""
+    f = write_toml(tmp_path / "sw.toml", {"base": SHEAR, "kind": "shear", "set": TINY_SHEAR,
+                                          "grid": {"plate.W": [0.1, 0.2]}})
+    res = sweep_command(f, jobs=1, scheduler=None, out=tmp_path / "o", quiet=True)
+    assert (res.n_ok, res.n_failed, res.n_run) == (2, 0, 2)
+    rows = read_results(tmp_path / "o" / "results.csv")
+    assert [r["plate.W"] for r in rows] == [0.1, 0.2]
+    for r in rows:
+        s = json.loads((Path(r["run_dir"]) / "summary.json").read_text())
+        assert r["status"] == "ok" and r["W"] == s["W"] and r["k"] == 0.01
+        assert r["n_events"] == s["n_events"] >= 2
+        assert r["F_mean"] == s["F_mean"] and r["F_max_mean"] == s["F_max_mean"]
+        assert r["friction_coefficient"] == s["friction_coefficient"]
+        for name in ("force", "displacement"):
+            assert s["fits"][name]["beta"] is not None            # the tiny run has enough events to fit
+            assert r[f"beta_{name}"] == s["fits"][name]["beta"] and r[f"beta_{name}_err"] == s["fits"][name]["err"]
+            assert r[f"beta_{name}_n"] == s["fits"][name]["n"]
+    assert rows[1]["F_mean"] > rows[0]["F_mean"]                    # twice the load, more friction
+    mtime = (Path(rows[0]["run_dir"]) / "summary.json").stat().st_mtime_ns
+    text = (tmp_path / "o" / "results.csv").read_text()
+    res = sweep_command(f, jobs=1, scheduler=None, out=tmp_path / "o", quiet=True)
+    assert (res.n_run, res.n_skipped, res.n_ok) == (0, 2, 2)
+    assert (Path(rows[0]["run_dir"]) / "summary.json").stat().st_mtime_ns == mtime
+    assert (tmp_path / "o" / "results.csv").read_text() == text
+    with pytest.raises(ConfigError, match="plate.Wx"):
+        sweep_from_dict({"base": SHEAR, "kind": "shear", "grid": {"plate.Wx": [0.1]}})
+    with pytest.raises(ConfigError, match="plate.W"):
+        sweep_from_dict({"base": SHEAR, "kind": "shear", "grid": {"plate.W": [0.1, -1.0]}})
+
+
 # --------------------------------------------------------------------------- fits (synthetic)
 
 def synthetic(a=-1 / 3, y0=0.1, C=0.05, n=10, noise=0.002, seed=3):

@@ -1,13 +1,20 @@
-"""``frictionfem run CONFIG [--set ...] [--out DIR] [--force] [--quiet]``: the 2D block model.
+"""``frictionfem run CONFIG [--set ...] [--out DIR] [--force] [--quiet] [--ensemble N [--perturbation EPS] [--seed S]]``:
+the 2D block model.
 
 :func:`block_command` is the typer command body (the ``run`` row of the command table in
 :mod:`frictionfem.cli`); it can also be called directly.  The run and its run folder are
-:func:`frictionfem.block.run.simulate`.
+:func:`frictionfem.block.run.simulate`; with ``--ensemble N`` it runs N copies with seeded
+perturbations of the top pressure per node (:func:`frictionfem.block.run.simulate_ensemble`) into
+``DIR/member_000/`` … and writes ``DIR/ensemble.json`` and ``DIR/ensemble.csv``.
 """
 
 from __future__ import annotations
 
-from ..cli_options import model_command
+from typing import Annotated, Optional
+
+import typer
+
+from ..cli_options import fail, load_or_exit, model_command, run_folder, run_or_exit
 
 
 def _report(s, quiet):
@@ -26,6 +33,68 @@ def _stops():
                                    "lower solver.dt_min or raise solver.max_iter"}
 
 
-block_command = model_command(
-    "block", __package__, "simulate", "models/otsuki2013_2d.toml", _report,
-    "Run the 2D viscoelastic block with local Amontons friction and write a run folder.", stops=_stops)
+_DOC = "Run the 2D viscoelastic block with local Amontons friction and write a run folder."
+_single_command = model_command("block", __package__, "simulate", "models/otsuki2013_2d.toml", _report, _DOC,
+                                stops=_stops)
+
+EnsembleOpt = Annotated[Optional[int], typer.Option(
+    "--ensemble", help="Run N copies with tiny seeded perturbations of the top pressure per node (member_000/ ... "
+                       "in the run folder) and report mean, std and standard error of mu_M_first, mu_M_steady, ...; "
+                       "1 <= N <= 10000.")]
+PerturbationOpt = Annotated[Optional[float], typer.Option(
+    "--perturbation", help="Relative perturbation EPS of the top pressure per node, 0 <= EPS < 1e-2 "
+                           "(default 1e-6; only with --ensemble).")]
+SeedOpt = Annotated[Optional[int], typer.Option(
+    "--seed", help="Member i draws its perturbation from numpy default_rng(seed + i); seed >= 0 "
+                   "(default 0; only with --ensemble).")]
+
+
+def _fmt(st: dict) -> str:
+    return (f"mean {st['mean']:.6f}, std {st['std']:.2e}, sem {st['sem']:.2e}, range [{st['min']:.6f}, "
+            f"{st['max']:.6f}] (n = {st['n']})")
+
+
+def _ensemble_report(ens: dict, quiet: bool):
+    st = ens["stats"]
+    yield (f"ensemble of {ens['n']} (perturbation {ens['perturbation']:g} of the top pressure per node, "
+           f"seed {ens['seed']}); stop: {', '.join(ens['stop_reasons'])}; wall time: {ens['wall_time_s']:.1f} s")
+    yield "mu_M_first:  " + _fmt(st["mu_M_first"])
+    yield "mu_M_steady: " + _fmt(st["mu_M_steady"])
+    yield (f"bulk slips: mean {st['n_slip_events']['mean']:.3g} (range {st['n_slip_events']['min']:g}–"
+           f"{st['n_slip_events']['max']:g}); first peak at t = {st['t_at_mu_M_first']['mean']:.4f} "
+           f"± {st['t_at_mu_M_first']['std']:.2e} (std)")
+    if not quiet:
+        for m in ens["members"]:
+            yield (f"  member {m['member']:3d} (seed {m['seed']}): mu_M_first = {m['mu_M_first']:.8f}, "
+                   f"mu_M_steady = {m['mu_M_steady']:.8f}, bulk slips {m['n_slip_events']}, "
+                   f"t_peak = {m['t_at_mu_M_first']:.4f}")
+
+
+def block_command(config, set_=None, out=None, force=False, quiet=False, ensemble=None, perturbation=None,
+                  seed=None):
+    """Run the 2D viscoelastic block with local Amontons friction and write a run folder
+    (with ``--ensemble N``: N perturbed copies and their statistics)."""
+    if ensemble is None:
+        if perturbation is not None or seed is not None:
+            fail("error: --perturbation and --seed apply only to an ensemble; give --ensemble N (1 <= N <= 10000)")
+        return _single_command(config, set_, out, force, quiet)
+    from ..schema import ConfigError
+    from .config import load_config
+    from .run import CLI_NAMES, DEFAULT_PERTURBATION, check_ensemble, simulate_ensemble
+    eps = DEFAULT_PERTURBATION if perturbation is None else perturbation
+    seed = 0 if seed is None else seed
+    try:
+        check_ensemble(ensemble, eps, seed, names=CLI_NAMES)
+    except ConfigError as e:
+        fail(f"error: {e}")
+    cfg = load_or_exit(load_config, config, set_)
+    ens = run_or_exit(simulate_ensemble, cfg, ensemble, run_folder(cfg, config, out), perturbation=eps, seed=seed,
+                      force=force, progress=not quiet, stops=_stops())
+    typer.echo(f"run folder: {ens['run_dir']} (ensemble.json, ensemble.csv, member_000/ ...)")
+    for line in _ensemble_report(ens, quiet):
+        typer.echo(line)
+    return ens
+
+
+block_command.__annotations__ = {**_single_command.__annotations__, "ensemble": EnsembleOpt,
+                                 "perturbation": PerturbationOpt, "seed": SeedOpt}

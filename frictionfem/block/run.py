@@ -101,7 +101,7 @@ def _snapshot_fields(ops, cfg, s):
     }
 
 
-def simulate(config, out=None, force: bool = False, progress: bool = False) -> Result:
+def simulate(config, out=None, force: bool = False, progress: bool = False, perturbation=None) -> Result:
     """Run the block model described by a validated :class:`frictionfem.block.config.Config`.
 
     Parameters
@@ -115,6 +115,11 @@ def simulate(config, out=None, force: bool = False, progress: bool = False) -> R
         write into an existing non-empty run folder.
     progress : bool
         show a progress bar (tqdm) of bulk-slip events with t, U, F_T/F_N.
+    perturbation : mapping or None
+        ``{"eps": EPS, "seed": SEED}``: multiply the top load of every top node by
+        (1 + EPS·ξ_i), ξ_i ~ N(0, 1) from ``numpy.random.default_rng(SEED)`` (:func:`perturb_top_load`;
+        an ensemble member of :func:`simulate_ensemble`); recorded as ``summary["perturbation"]``.
+        ``None`` (default): the uniform P_ext.
 
     Returns
     -------
@@ -149,6 +154,9 @@ def simulate(config, out=None, force: bool = False, progress: bool = False) -> R
                                compression=None if cfg.output.vtk_compression == "none" else "zlib")
     wall0 = time.perf_counter()
     ops = build_operators(cfg)
+    pert = None
+    if perturbation is not None:
+        pert = perturb_top_load(ops, float(perturbation["eps"]), int(perturbation["seed"]))
     t_assembly = time.perf_counter() - wall0
     ld = Loading.from_config(cfg)
     if cfg.solver.integrator == "implicit":
@@ -225,6 +233,8 @@ def simulate(config, out=None, force: bool = False, progress: bool = False) -> R
         "n_base_nodes": int(ops.base_x.size),
         "mesh": {"nx": ops.nx, "nz": ops.nz},
     })
+    if pert is not None:
+        summary["perturbation"] = pert
     if cfg.solver.integrator == "implicit":
         summary["n_factorisations"] = stepper.n_factorisations
         summary["rejected_steps"] = dict(stepper.rejections)
@@ -288,3 +298,249 @@ def write_run(res: Result, run_dir: Path) -> None:
             from ..io import front_plots
             front_plots.plot_run_fronts(run_dir / "plots", res)
     rundir.finish_run(run_dir, res.summary)
+
+
+# ---------------------------------------------------------------------------
+# ensembles: N copies of one run with tiny seeded perturbations of the top load
+# ---------------------------------------------------------------------------
+
+#: what an ensemble member perturbs (written into ensemble.json and each member's summary.json)
+PERTURBED = ("the top pressure per node, relative: f_top_i -> f_top_i (1 + eps xi_i), xi_i ~ N(0, 1) from "
+             "numpy.random.default_rng(seed + member), one xi per top node")
+#: largest ensemble size accepted, and the perturbation range [0, PERTURBATION_MAX)
+ENSEMBLE_MAX = 10000
+PERTURBATION_MAX = 1e-2
+DEFAULT_PERTURBATION = 1e-6
+#: per-member values of ensemble.json / ensemble.csv whose mean, std, sem, min, max are reported
+ENSEMBLE_QUANTITIES = ("mu_M_first", "mu_M_steady", "mu_M_steady_stderr", "n_slip_events", "n_precursors",
+                       "t_at_mu_M_first", "U_at_mu_M_first", "ell_last_precursor_first", "ell_c_first",
+                       "ell_c_two_line_first")
+#: the option names of the CLI and of a sweep file, for the messages of :func:`check_ensemble`
+CLI_NAMES = ("--ensemble", "--perturbation", "--seed")
+SWEEP_NAMES = ("ensemble", "perturbation", "ensemble_seed")
+
+
+def check_ensemble(n, perturbation=DEFAULT_PERTURBATION, seed=0, names=CLI_NAMES) -> None:
+    """Refuse a bad ensemble size, perturbation or seed before anything runs.
+
+    Raises
+    ------
+    ConfigError
+        naming the option (``names``: the words used for size, perturbation and seed) and its
+        allowed range: 1 <= N <= ENSEMBLE_MAX (an integer), 0 <= EPS < PERTURBATION_MAX, seed an
+        integer >= 0.
+    """
+    from ..schema import ConfigError
+    n_name, e_name, s_name = names
+    problems = []
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not 1 <= n <= ENSEMBLE_MAX:
+        problems.append(f"{n_name} = {n!r} is out of range; allowed: an integer 1 <= {n_name} <= {ENSEMBLE_MAX}")
+    ok = isinstance(perturbation, (int, float, np.floating, np.integer)) and not isinstance(perturbation, bool)
+    if not ok or not math.isfinite(float(perturbation)) or not 0.0 <= float(perturbation) < PERTURBATION_MAX:
+        problems.append(f"{e_name} = {perturbation!r} is out of range; allowed: 0 <= {e_name} < "
+                        f"{PERTURBATION_MAX:g} (a relative perturbation of the top pressure per node)")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        problems.append(f"{s_name} = {seed!r} is out of range; allowed: an integer >= 0")
+    if problems:
+        raise ConfigError.from_problems(problems)
+
+
+def perturb_top_load(ops, eps: float, seed: int) -> dict:
+    """Multiply the top load of every top node by (1 + eps·ξ_i), ξ_i ~ N(0, 1) from
+    ``numpy.random.default_rng(seed)``, in place (``ops.f_top``, before a stepper is built).
+
+    Only the top nodes carry a load (one z-component each), so there is one ξ per top node, in DOF
+    order. ``eps = 0`` leaves ``f_top`` bit-identical. Returns what ``summary["perturbation"]`` records:
+    eps, seed, the number of nodes, the relative change of the total top load and the description.
+    """
+    f = np.array(ops.f_top, dtype=float, copy=True)
+    top = np.flatnonzero(f)
+    xi = np.random.default_rng(seed).standard_normal(top.size)
+    total0 = float(f.sum())
+    f[top] *= 1.0 + eps * xi
+    ops.f_top = f
+    return {"eps": eps, "seed": seed, "n_nodes": int(top.size), "what": PERTURBED,
+            "total_load_change_rel": float(f.sum() / total0 - 1.0) if total0 else 0.0}
+
+
+def member_values(summary: dict) -> dict:
+    """The per-member values of an ensemble (:data:`ENSEMBLE_QUANTITIES`) from a run's summary.
+
+    ``t_at_mu_M_first`` / ``U_at_mu_M_first``: time and rod displacement of the first peak;
+    ``ell_last_precursor_first``: length of the last arrested precursor before the first bulk slip
+    (NaN if none), which decides on which branch μ_M_first lands near a threshold;
+    ``ell_c_first`` / ``ell_c_two_line_first``: the first cycle's front lengths.
+    """
+    def first(key):
+        v = summary.get(key) or []
+        return _num(v[0]) if v else math.nan
+    pre0 = [p for p in (summary.get("precursors") or []) if p.get("cycle", 0) == 0]
+    return {"mu_M_first": _num(summary.get("mu_M_first")), "mu_M_steady": _num(summary.get("mu_M_steady")),
+            "mu_M_steady_stderr": _num(summary.get("mu_M_steady_stderr")),
+            "n_slip_events": int(summary.get("n_slip_events", 0)),
+            "n_precursors": len(summary.get("precursors") or []),
+            "t_at_mu_M_first": first("t_at_mu_M"), "U_at_mu_M_first": first("U_at_mu_M"),
+            "ell_last_precursor_first": _num(pre0[-1].get("length")) if pre0 else math.nan,
+            "ell_c_first": first("ell_c"), "ell_c_two_line_first": first("ell_c_two_line")}
+
+
+def _num(x) -> float:
+    try:
+        return float(x) if x is not None else math.nan
+    except (TypeError, ValueError):
+        return math.nan
+
+
+def ensemble_stats(values) -> dict:
+    """n (finite values), mean, std (ddof = 1), sem = std/√n, min, max of the finite values; std and
+    sem are NaN below two values, everything NaN without any."""
+    a = np.array([v for v in (_num(x) for x in values) if math.isfinite(v)], dtype=float)
+    n = int(a.size)
+    if n == 0:
+        return {"n": 0, "mean": math.nan, "std": math.nan, "sem": math.nan, "min": math.nan, "max": math.nan}
+    std = float(np.std(a, ddof=1)) if n > 1 else math.nan
+    return {"n": n, "mean": float(np.mean(a)), "std": std, "sem": std / math.sqrt(n) if n > 1 else math.nan,
+            "min": float(a.min()), "max": float(a.max())}
+
+
+def _member_record(i: int, seed: int, summary: dict, run_dir) -> dict:
+    return {"member": i, "seed": seed, **member_values(summary), "stop_reason": summary.get("stop_reason", ""),
+            "wall_time_s": _num(summary.get("wall_time_s")), "run_dir": str(run_dir) if run_dir else ""}
+
+
+def member_dir(out, i: int) -> Path:
+    """The run folder of ensemble member ``i`` under the ensemble folder ``out``: ``out/member_000`` …"""
+    return Path(out) / f"member_{i:03d}"
+
+
+def _reusable_member(rd: Path, cfg_toml: str, eps: float, seed: int):
+    """A finished member folder of the same config and perturbation (resume), else None."""
+    import json
+    try:
+        if (rd / "config.toml").read_text(encoding="utf-8") != cfg_toml:
+            return None
+        s = json.loads((rd / "summary.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    p = s.get("perturbation") or {}
+    return s if p.get("eps") == eps and p.get("seed") == seed else None
+
+
+def _run_member(cfg_toml: str, eps: float, seed: int, out):
+    """One member from the resolved TOML (picklable for joblib): its summary."""
+    import tomllib
+    from .config import validate
+    cfg = validate(tomllib.loads(cfg_toml))
+    return simulate(cfg, out=out, force=True, progress=False, perturbation={"eps": eps, "seed": seed}).summary
+
+
+def simulate_ensemble(config, n: int, out=None, perturbation: float = DEFAULT_PERTURBATION, seed: int = 0,
+                      force: bool = False, progress: bool = False, resume: bool = False, jobs: int = 1) -> dict:
+    """Run ``n`` copies of a block model, member ``i`` with its top load perturbed by
+    :func:`perturb_top_load` (``eps = perturbation``, seed ``seed + i``), and their statistics.
+
+    Parameters
+    ----------
+    config : Config
+        a validated block config.
+    n : int
+        ensemble size, 1 <= n <= ENSEMBLE_MAX.
+    out : path or None
+        ensemble folder: ``config.toml`` (the resolved config), ``member_000/`` … (each a normal run
+        folder, summary.json last), ``ensemble.csv`` (one row per member) and, last, ``ensemble.json``
+        (members and statistics; its presence marks a finished ensemble). Refused if it exists and is
+        not empty, unless ``force`` (clears it) or ``resume``. ``None`` writes nothing.
+    perturbation : float
+        relative perturbation EPS of the top pressure per node, 0 <= EPS < 1e-2 (0: n identical runs).
+    seed : int
+        member ``i`` draws its ξ from ``numpy.random.default_rng(seed + i)``.
+    force : bool
+        clear an existing non-empty ensemble folder.
+    progress : bool
+        a progress bar over the members.
+    resume : bool
+        keep an existing folder and reuse members whose run folder is finished with the same config
+        and perturbation (what a sweep does); the others are (re)run.
+    jobs : int
+        members run in parallel (joblib processes); 1: one after the other.
+
+    Returns
+    -------
+    dict
+        what ``ensemble.json`` holds: ``n``, ``perturbation``, ``seed``, ``perturbed`` (what is
+        perturbed), ``members`` (per member: ``member``, ``seed``, ``mu_M_first``, ``mu_M_steady``,
+        ``n_slip_events``, ``t_at_mu_M_first``, …, ``stop_reason``, ``run_dir``) and ``stats``
+        (per quantity of :data:`ENSEMBLE_QUANTITIES`: ``n``, ``mean``, ``std`` (ddof = 1), ``sem``
+        = std/√n, ``min``, ``max``), ``wall_time_s``, ``run_dir``.
+
+    Raises
+    ------
+    ConfigError
+        for a bad ``n``, ``perturbation`` or ``seed`` (:func:`check_ensemble`), before anything runs.
+    frictionfem.io.rundir.RunDirExists
+        when ``out`` exists, is not empty and neither ``force`` nor ``resume`` is given.
+    """
+    from ..io import rundir
+    from ..schema import ConfigError
+    check_ensemble(n, perturbation, seed, names=("n", "perturbation", "seed"))
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+        raise ConfigError(f"jobs = {jobs!r} is out of range; allowed: an integer >= 1")
+    cfg = config
+    check_wave(cfg)
+    eps, n, seed = float(perturbation), int(n), int(seed)
+    text = cfg.to_toml()
+    run_dir = None
+    if out is not None:
+        if resume:
+            run_dir = Path(out)
+            run_dir.mkdir(parents=True, exist_ok=True)
+            (run_dir / "ensemble.json").unlink(missing_ok=True)
+            rundir.write_text_atomic(run_dir / "config.toml", text)
+        else:
+            run_dir = rundir.start_run(out, text, force=force)
+    t0 = time.perf_counter()
+    records: dict[int, dict] = {}
+    todo = []
+    for i in range(n):
+        rd = member_dir(run_dir, i) if run_dir is not None else None
+        old = _reusable_member(rd, text, eps, seed + i) if (resume and rd is not None) else None
+        if old is not None:
+            records[i] = _member_record(i, seed + i, old, rd)
+        else:
+            todo.append(i)
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=n, initial=n - len(todo), unit="member", desc="ensemble", dynamic_ncols=True)
+
+    def done(i, summary):
+        records[i] = _member_record(i, seed + i, summary, member_dir(run_dir, i) if run_dir is not None else None)
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix_str(f"member {i}: mu_M_first={records[i]['mu_M_first']:.6f}")
+
+    try:
+        if jobs == 1 or len(todo) <= 1:
+            for i in todo:
+                done(i, _run_member(text, eps, seed + i, member_dir(run_dir, i) if run_dir is not None else None))
+        else:
+            from joblib import Parallel, delayed
+
+            def one(i):
+                return i, _run_member(text, eps, seed + i, member_dir(run_dir, i) if run_dir is not None else None)
+            for i, summ in Parallel(n_jobs=min(jobs, len(todo)), return_as="generator_unordered")(
+                    delayed(one)(i) for i in todo):
+                done(i, summ)
+    finally:
+        if bar is not None:
+            bar.close()
+    members = [records[i] for i in range(n)]
+    ens = {"n": n, "perturbation": eps, "seed": seed, "perturbed": PERTURBED, "members": members,
+           "stats": {q: ensemble_stats([m[q] for m in members]) for q in ENSEMBLE_QUANTITIES},
+           "stop_reasons": sorted({m["stop_reason"] for m in members}),
+           "wall_time_s": time.perf_counter() - t0, "run_dir": str(run_dir) if run_dir is not None else None}
+    if run_dir is not None:
+        cols = [k for k in members[0] if k != "run_dir"] + ["run_dir"]
+        rundir.write_csv_atomic(run_dir / "ensemble.csv", {c: [m[c] for m in members] for c in cols})
+        rundir.write_json_atomic(run_dir / "ensemble.json", ens)      # last: marks a finished ensemble
+    return ens
