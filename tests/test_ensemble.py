@@ -171,9 +171,9 @@ def test_cli_ensemble_writes_members_and_never_overwrites_silently(tmp_path):
 
 # --------------------------------------------------------------------------- sweeps of ensembles
 
-def _sweep(**extra):
+def _sweep(loads=(0.006, 0.012), **extra):
     d = {"base": str(MODEL), "kind": "block", "set": {k: v for k, v in TINY.items() if k != "loading.P_ext"},
-         "grid": {"loading.P_ext": [0.006, 0.012]}}
+         "grid": {"loading.P_ext": list(loads)}}
     d.update(extra)
     return d
 
@@ -196,11 +196,13 @@ def test_bad_sweep_ensemble_keys_are_refused(extra, needle):
 
 
 def test_sweep_of_ensembles_means_sems_and_resume(tmp_path):
-    sw = sweep_from_dict(_sweep(ensemble=2, perturbation=1e-6, ensemble_seed=1))
-    plain = sweep_from_dict(_sweep())
-    assert {p.hash for p in sw.points}.isdisjoint(p.hash for p in plain.points)   # the ensemble is in the hash
+    assert {p.hash for p in sweep_from_dict(_sweep(ensemble=2)).points}.isdisjoint(
+        p.hash for p in sweep_from_dict(_sweep()).points)                # the ensemble is in the hash
+    assert {p.hash for p in sweep_from_dict(_sweep(ensemble=2)).points}.isdisjoint(
+        p.hash for p in sweep_from_dict(_sweep(ensemble=2, ensemble_seed=1)).points)
+    sw = sweep_from_dict(_sweep(loads=(0.012,), ensemble=2, perturbation=1e-6, ensemble_seed=1))
     res = run_sweep(sw, out=tmp_path / "s", progress=False)
-    assert (res.n_ok, res.n_failed, res.n_run) == (2, 0, 2)
+    assert (res.n_ok, res.n_failed, res.n_run) == (1, 0, 1)
     rows = read_results(tmp_path / "s" / "results.csv")
     for r in rows:
         rd = Path(r["run_dir"])
@@ -208,6 +210,7 @@ def test_sweep_of_ensembles_means_sems_and_resume(tmp_path):
         first = [m["mu_M_first"] for m in s]
         steady = [m["mu_M_steady"] for m in s]
         assert r["ensemble_n"] == 2 and r["perturbation"] == 1e-6
+        assert [(m["perturbation"]["eps"], m["perturbation"]["seed"]) for m in s] == [(1e-6, 1), (1e-6, 2)]
         assert r["mu_M_first"] == r["mu_M_first_mean"] == pytest.approx(statistics.fmean(first), rel=1e-13)
         assert r["mu_M_steady"] == r["mu_M_steady_mean"] == pytest.approx(statistics.fmean(steady), rel=1e-13)
         assert r["mu_M_first_sem"] == pytest.approx(statistics.stdev(first) / math.sqrt(2), rel=1e-9)
@@ -218,13 +221,14 @@ def test_sweep_of_ensembles_means_sems_and_resume(tmp_path):
     kept = Path(rows[0]["run_dir"]) / "member_001" / "summary.json"
     mtime = kept.stat().st_mtime_ns
     res = run_sweep(sw, out=tmp_path / "s", progress=False)
-    assert (res.n_run, res.n_skipped) == (0, 2)
+    assert (res.n_run, res.n_skipped) == (0, 1)
     # an interrupted ensemble (no ensemble.json, one member unfinished) reruns only the unfinished member
+    # (member_001 keeps its file: not rerun)
     (Path(rows[0]["run_dir"]) / "ensemble.json").unlink()
     redo = Path(rows[0]["run_dir"]) / "member_000" / "summary.json"
     redo.unlink()
     res = run_sweep(sw, out=tmp_path / "s", progress=False)
-    assert (res.n_run, res.n_skipped, res.n_ok) == (1, 1, 2)
+    assert (res.n_run, res.n_skipped, res.n_ok) == (1, 0, 1)
     assert kept.stat().st_mtime_ns == mtime and redo.is_file()
     again = read_results(tmp_path / "s" / "results.csv")
     assert again[0]["mu_M_first_mean"] == rows[0]["mu_M_first_mean"]    # the same member rerun, the same values

@@ -63,6 +63,10 @@ def _ensemble_report(ens: dict, quiet: bool):
     yield (f"bulk slips: mean {st['n_slip_events']['mean']:.3g} (range {st['n_slip_events']['min']:g}–"
            f"{st['n_slip_events']['max']:g}); first peak at t = {st['t_at_mu_M_first']['mean']:.4f} "
            f"± {st['t_at_mu_M_first']['std']:.2e} (std)")
+    lp = st["ell_max_precursor_first"]
+    if lp["n"]:
+        yield (f"longest precursor before the first bulk slip: {lp['min']:.4g}–{lp['max']:.4g} "
+               f"({lp['n']} of {ens['n']} members had one)")
     if not quiet:
         for m in ens["members"]:
             yield (f"  member {m['member']:3d} (seed {m['seed']}): mu_M_first = {m['mu_M_first']:.8f}, "

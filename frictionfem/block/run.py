@@ -313,8 +313,8 @@ PERTURBATION_MAX = 1e-2
 DEFAULT_PERTURBATION = 1e-6
 #: per-member values of ensemble.json / ensemble.csv whose mean, std, sem, min, max are reported
 ENSEMBLE_QUANTITIES = ("mu_M_first", "mu_M_steady", "mu_M_steady_stderr", "n_slip_events", "n_precursors",
-                       "t_at_mu_M_first", "U_at_mu_M_first", "ell_last_precursor_first", "ell_c_first",
-                       "ell_c_two_line_first")
+                       "t_at_mu_M_first", "U_at_mu_M_first", "ell_max_precursor_first", "ell_last_precursor_first",
+                       "ell_c_first", "ell_c_two_line_first")
 #: the option names of the CLI and of a sweep file, for the messages of :func:`check_ensemble`
 CLI_NAMES = ("--ensemble", "--perturbation", "--seed")
 SWEEP_NAMES = ("ensemble", "perturbation", "ensemble_seed")
@@ -367,8 +367,9 @@ def member_values(summary: dict) -> dict:
     """The per-member values of an ensemble (:data:`ENSEMBLE_QUANTITIES`) from a run's summary.
 
     ``t_at_mu_M_first`` / ``U_at_mu_M_first``: time and rod displacement of the first peak;
-    ``ell_last_precursor_first``: length of the last arrested precursor before the first bulk slip
-    (NaN if none), which decides on which branch μ_M_first lands near a threshold;
+    ``ell_max_precursor_first`` / ``ell_last_precursor_first``: length of the longest / the last
+    arrested precursor before the first bulk slip (NaN if none): whether the long precursor arrests
+    just short of L or runs through decides on which branch μ_M_first lands near a threshold;
     ``ell_c_first`` / ``ell_c_two_line_first``: the first cycle's front lengths.
     """
     def first(key):
@@ -380,6 +381,7 @@ def member_values(summary: dict) -> dict:
             "n_slip_events": int(summary.get("n_slip_events", 0)),
             "n_precursors": len(summary.get("precursors") or []),
             "t_at_mu_M_first": first("t_at_mu_M"), "U_at_mu_M_first": first("U_at_mu_M"),
+            "ell_max_precursor_first": max(_num(p.get("length")) for p in pre0) if pre0 else math.nan,
             "ell_last_precursor_first": _num(pre0[-1].get("length")) if pre0 else math.nan,
             "ell_c_first": first("ell_c"), "ell_c_two_line_first": first("ell_c_two_line")}
 
