@@ -77,35 +77,76 @@ def fit_command(
     results: Path = typer.Argument(..., help="results.csv of a sweep (or the sweep folder)"),
     x: str = typer.Option("F_N", "--x", help="Column of the control variable."),
     y: str = typer.Option("mu_M_steady", "--y", help="Column fitted (its std. errors: <y>_stderr)."),
-    by: Optional[str] = typer.Option(None, "--by", help="Fit each value of this column separately, "
-                                                         "e.g. geometry.L."),
+    by: Optional[str] = typer.Option(None, "--by", help="Fit each value of this column (or of these "
+                                                         "comma-separated columns) separately, e.g. geometry.L; "
+                                                         "'none': one fit of every point. Default: the sweep's "
+                                                         "varied keys other than x (from sweep.json next to "
+                                                         "the results, else the results header; a key that "
+                                                         "is x, e.g. loading.P_ext for x = F_N, or moves "
+                                                         "with it is left out)."),
     y0: str = typer.Option("mu_K", "--y0", help="Offset: a column (mu_K), a number, or 'free'."),
     out: Optional[Path] = typer.Option(None, "--out", help="Folder for fit.json and fit.png (default: next to "
                                                            "the results)."),
     xmin: Optional[float] = typer.Option(None, "--xmin", help="Fit only x >= xmin (replaces the ell < L/2 rule)."),
     xmax: Optional[float] = typer.Option(None, "--xmax", help="Fit only x <= xmax (replaces the ell < L/2 rule)."),
-    ell: str = typer.Option("ell_c", "--ell", help="Front-length column of the automatic range rule ell < L/2 "
-                                                   "(e.g. ell_c_two_line)."),
+    ell: str = typer.Option("auto", "--ell", help="Front-length column of the range rule ell < L/2, e.g. "
+                                                  "ell_c_two_line; 'none': no rule, every point. Default "
+                                                  "'auto': the first of ell_c, ell_c_two_line, ell_c_theory "
+                                                  "leaving >= 3 fittable points (4 with --y0 free) in every "
+                                                  "group; else per group the first that qualifies there, and "
+                                                  "a group where none does is fitted over all its points. The "
+                                                  "choice is printed and recorded in fit.json (ell, ell_choice, "
+                                                  "range.front_column)."),
 ):
-    """Fit y = y0 + C x^a (bootstrap 95 % CI of a) and write fit.json and a log-log plot."""
+    """Fit y = y0 + C x^a (bootstrap 95 % CI of a) and write fit.json and a log-log plot.
+
+    With no options it fits mu_M_steady - mu_K against F_N, one fit per value of the sweep's
+    varied keys other than the load, over the points whose front is short (the automatic front
+    column); it prints which grouping and which front column it used.  Unknown columns in --x,
+    --y, --by, --ell or --y0 exit with code 2 (listing the columns) before any fit; no group
+    fittable (fewer than 3 points with finite y - y0 > 0) exits with code 1, saying why.
+    """
     from .fit import FitError, fit_results
 
     try:
-        fit = fit_results(Path(results), out=out, x=x, y=y, by=by, y0=y0, xmin=xmin, xmax=xmax, ell=ell)
+        fit = fit_results(Path(results), out=out, x=x, y=y, by="auto" if by is None else by, y0=y0,
+                          xmin=xmin, xmax=xmax, ell=ell)
     except FitError as e:
         raise _err(str(e))
     typer.echo(f"fit: {fit['model']}  (written: {fit['fit_json']})")
+    bc, ec = fit["by_choice"], fit["ell_choice"]
+    if bc["mode"] == "auto":
+        left = "; ".join(f"{k} {why}" for k, why in bc["left_out"].items())
+        typer.echo(f"grouping: {', '.join(bc['by']) or 'none (one fit)'} (default: the varied keys "
+                   f"{', '.join(bc['varied']) or '(none)'} from {bc['varied_source']} other than x"
+                   f"{'; ' + left if left else ''}; override with --by)")
+    else:
+        typer.echo(f"grouping: {', '.join(bc['by']) or 'none (one fit)'} (--by)")
+    if ec["mode"] == "auto":
+        if ec["chosen"] or not any(ec["per_group"]):
+            what = ec["chosen"] or "none: every point fitted"
+        else:
+            what = "per group: " + ", ".join(
+                f"{g['label'] or 'all'}: {g['range']['front_column'] or 'none (all points)'}"
+                for g in fit["groups"] if "range" in g)
+        typer.echo(f"front column: {what} (automatic: {ec['reason']}; override with --ell)")
+    elif ec["mode"] == "explicit":
+        typer.echo(f"front column: {ec['chosen']} (--ell)")
+    else:
+        typer.echo(f"front column: none ({ec['reason']})")
     for g in fit["groups"]:
-        lab = "" if g["group"] is None else f"{by}={g['group']}: "
+        lab = f"{g['label']}: " if g.get("label") else ""
         rng = g.get("range", {})
         if g.get("status") != "ok":
             typer.secho(f"{lab}no fit: {g.get('error')}", fg=typer.colors.YELLOW)
             continue
         lo, hi = g["a_ci"]
+        drop = f", {rng['n_dropped']} dropped ({rng['dropped']})" if rng.get("n_dropped") else ""
         typer.echo(f"{lab}a = {g['a']:.4f}  95% CI [{lo:.4f}, {hi:.4f}]  C = {g['C']:.4g}  y0 = {g['y0']:.4g}"
-                   f"{' (free)' if g['y0_free'] else ''}  R2 = {g['r2']:.4f}  n = {g['n']}"
+                   f"{' (free)' if g['y0_free'] else ''}  R2 = {g['r2']:.4f}  n = {g['n']} of {g['n_total']}"
                    f"{' weighted' if g['weighted'] else ''}; range: {rng.get('rule')} -> "
-                   f"[{rng.get('x_min_used')}, {rng.get('x_max_used')}]")
+                   f"[{rng.get('x_min_used')}, {rng.get('x_max_used')}]{drop}")
     if not any(g.get("status") == "ok" for g in fit["groups"]):
+        typer.secho("error: no group could be fitted (see the lines above)", fg=typer.colors.RED, err=True)
         raise typer.Exit(code=1)
     return fit
