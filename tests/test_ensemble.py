@@ -134,6 +134,14 @@ def test_statistics_are_those_of_the_member_summaries(ens3):
     assert not list(out.glob(".tmp-*"))                                 # atomic writes leave nothing behind
 
 
+def test_parallel_members_equal_sequential_ones(ens3):
+    """jobs = 2 (joblib processes, no folder) gives the same members as the sequential fixture run."""
+    out, ens = ens3
+    par = simulate_ensemble(tiny_cfg(), 2, out=None, perturbation=1e-6, seed=5, jobs=2)
+    for q in ("mu_M_first", "mu_M_steady", "t_at_mu_M_first", "n_slip_events"):
+        assert [m[q] for m in par["members"]] == [m[q] for m in ens["members"][:2]], q
+
+
 # --------------------------------------------------------------------------- the command line
 
 @pytest.mark.parametrize("args, needle", [
@@ -143,7 +151,9 @@ def test_statistics_are_those_of_the_member_summaries(ens3):
                                                      "--perturbation < 0.01"),
     (["--ensemble", "2", "--perturbation", "0.01"], "--perturbation = 0.01 is out of range"),
     (["--ensemble", "2", "--seed", "-1"], "--seed = -1 is out of range; allowed: an integer >= 0"),
-    (["--perturbation", "1e-6"], "--perturbation and --seed apply only to an ensemble; give --ensemble N"),
+    (["--perturbation", "1e-6"], "--perturbation, --seed and --jobs apply only to an ensemble; give --ensemble N"),
+    (["--jobs", "2"], "--perturbation, --seed and --jobs apply only to an ensemble"),
+    (["--ensemble", "2", "--jobs", "0"], "--jobs = 0 is out of range; allowed: an integer >= 1"),
 ])
 def test_bad_ensemble_options_are_refused_before_any_compute(tmp_path, args, needle):
     out = tmp_path / "never"

@@ -1,4 +1,4 @@
-"""``frictionfem run CONFIG [--set ...] [--out DIR] [--force] [--quiet] [--ensemble N [--perturbation EPS] [--seed S]]``:
+"""``frictionfem run CONFIG [--set ...] [--out DIR] [--force] [--quiet] [--ensemble N [--perturbation EPS] [--seed S] [--jobs J]]``:
 the 2D block model.
 
 :func:`block_command` is the typer command body (the ``run`` row of the command table in
@@ -47,6 +47,9 @@ PerturbationOpt = Annotated[Optional[float], typer.Option(
 SeedOpt = Annotated[Optional[int], typer.Option(
     "--seed", help="Member i draws its perturbation from numpy default_rng(seed + i); seed >= 0 "
                    "(default 0; only with --ensemble).")]
+JobsOpt = Annotated[Optional[int], typer.Option(
+    "--jobs", "-j", help="Ensemble members run in parallel on this machine (joblib; default 1; only with "
+                         "--ensemble).")]
 
 
 def _fmt(st: dict) -> str:
@@ -75,12 +78,13 @@ def _ensemble_report(ens: dict, quiet: bool):
 
 
 def block_command(config, set_=None, out=None, force=False, quiet=False, ensemble=None, perturbation=None,
-                  seed=None):
+                  seed=None, jobs=None):
     """Run the 2D viscoelastic block with local Amontons friction and write a run folder
     (with ``--ensemble N``: N perturbed copies and their statistics)."""
     if ensemble is None:
-        if perturbation is not None or seed is not None:
-            fail("error: --perturbation and --seed apply only to an ensemble; give --ensemble N (1 <= N <= 10000)")
+        if perturbation is not None or seed is not None or jobs is not None:
+            fail("error: --perturbation, --seed and --jobs apply only to an ensemble; give --ensemble N "
+                 "(1 <= N <= 10000)")
         return _single_command(config, set_, out, force, quiet)
     from ..schema import ConfigError
     from .config import load_config
@@ -91,9 +95,12 @@ def block_command(config, set_=None, out=None, force=False, quiet=False, ensembl
         check_ensemble(ensemble, eps, seed, names=CLI_NAMES)
     except ConfigError as e:
         fail(f"error: {e}")
+    jobs = 1 if jobs is None else jobs
+    if jobs < 1:
+        fail(f"error: --jobs = {jobs!r} is out of range; allowed: an integer >= 1")
     cfg = load_or_exit(load_config, config, set_)
     ens = run_or_exit(simulate_ensemble, cfg, ensemble, run_folder(cfg, config, out), perturbation=eps, seed=seed,
-                      force=force, progress=not quiet, stops=_stops())
+                      force=force, progress=not quiet, jobs=jobs, stops=_stops())
     typer.echo(f"run folder: {ens['run_dir']} (ensemble.json, ensemble.csv, member_000/ ...)")
     for line in _ensemble_report(ens, quiet):
         typer.echo(line)
@@ -101,4 +108,4 @@ def block_command(config, set_=None, out=None, force=False, quiet=False, ensembl
 
 
 block_command.__annotations__ = {**_single_command.__annotations__, "ensemble": EnsembleOpt,
-                                 "perturbation": PerturbationOpt, "seed": SeedOpt}
+                                 "perturbation": PerturbationOpt, "seed": SeedOpt, "jobs": JobsOpt}
