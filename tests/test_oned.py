@@ -184,6 +184,27 @@ def test_compiled_loop_matches_python_loop_options(opts):
         assert len(a["kicks"]) > 10
 
 
+@pytest.mark.parametrize("pl2,n_nodes,dt_max", [(0.3, 101, 0.05), (1.2, 81, 0.12)])
+def test_compiled_loop_matches_python_loop_bit_for_bit(pl2, n_nodes, dt_max):
+    """The pure sheet's fast path (kernel._solve_tri: the Newton residual, the law and the Jacobian
+    formed inside dgtsv's elimination, the reactions of the stuck tail reduced to K u, the step
+    matrix and right-hand side formed only on the moving rows) against the Python loop at two loads
+    of the law study (L = 8, P_ext·L² = 0.3 and 1.2, the second at the study's larger Δt_max rule):
+    every history column and every interface snapshot (slip, rate, τ, p, stuck) equal to the last
+    bit, not only μ_M to 1e-10."""
+    cfg = _cfg(geometry__L=8.0, loading__P_ext=pl2 / 64.0, loading__n_slip_events=2, loading__V=1e-4,
+               loading__ramp_time=5.0, loading__U_max=2.0, oned__n_nodes=n_nodes, solver__dt_max=dt_max,
+               output__interface_every=50)
+    a = simulate(cfg, engine="numba")
+    b = simulate(cfg, engine="python")
+    assert a.summary["mu_M"] == b.summary["mu_M"] and len(a.summary["mu_M"]) == 2
+    for k in b.history:
+        assert np.array_equal(a.history[k], b.history[k], equal_nan=True), k
+    for k in b.interface:
+        assert a.interface[k].shape == b.interface[k].shape and a.interface[k].size > 0, k
+        assert np.array_equal(a.interface[k], b.interface[k], equal_nan=True), k
+
+
 def test_unknown_engine_refused():
     with pytest.raises(ValueError, match="engine"):
         simulate(_cfg(), engine="fortran")

@@ -10,9 +10,12 @@ profile turns tensile, or when the run stops.
 
 The friction law enters by its registry index (:func:`frictionfem.friction.law_index`), through
 :func:`frictionfem.friction.evaluate` and :func:`frictionfem.friction.node_slip_speed`: no law
-formula is written here.  The linear solve is LAPACK's
-banded LU with partial pivoting (dgbtf2/dgbtrs, the algorithm behind scipy's ``solve_banded``),
-written out, so that the compiled path and the Python one agree to the last bit.
+formula is written here.  The linear solve is LAPACK's algorithm behind scipy's ``solve_banded``,
+written out so that the compiled path and the Python one agree to the last bit: for the pure sheet
+(tridiagonal) dgtsv, in :func:`_solve_tri` fused with the Newton residual, the update and the
+active-set tests and restricted to the rows where the state can change (the comment above it says
+why the result is the same bits); with shear lag (bandwidth 2) the banded LU dgbtf2/dgbtrs in
+:func:`_solve_step`.
 
 Caching: everything is cached on disk; the kernel inlines friction.py's code, so its cache is
 dropped when friction.py changes (:func:`frictionfem.numba_cache.drop_stale_cache`).
@@ -300,6 +303,245 @@ def _solve_step(law_id, ab, bw, r, fr, N, mS, mK, vc, stick, sign, v, max_iter, 
     return 1
 
 
+# --------------------------------------------------------------------------- one step, pure sheet
+# The fast path of the pure sheet (bandwidth 1, friction dof k = unknown dof k): the same arithmetic as
+# _solve_step + _gtsv, operation for operation, restricted to the rows where it can change anything.
+#   * The Newton rows: the leading block 0 .. m-1 (m = last slipping dof + 1), as in _solve_step.  Its
+#     residual, law evaluation and Jacobian row are formed inside dgtsv's forward elimination (row i+1
+#     just before elimination step i), and the update v += dv and the convergence measures inside its
+#     back substitution: one pass each way, and the independent work (the law's divisions) runs in
+#     the shadow of the elimination's division chain.
+#   * The reactions: exact (A v − r) on rows < hi = z + 1, where z bounds the dofs whose velocity may be
+#     nonzero (this step's iterate and the last accepted one); on every row from hi on, v = +0 at the
+#     row and its neighbours, and A v − r reduces exactly to Ku (the stiffness force, rows of k0 and c0
+#     other than 0 are zero): +0 when Ku = ±0, else Ku itself, bit for bit.
+#     The reactions, the reversal test and the release test run in one loop; the release test of the
+#     rows from hi on is skipped where neither Ku nor the threshold μ_S N has changed since it last
+#     failed there (bnd[B_TC]; the moment profile changes the threshold every step).
+#   * The step matrix, the right-hand side and the stiffness force are formed only where needed: the
+#     columns / rows < hi (extended when a release moves the block), and Ku only on the rows whose u moved.
+#   * The iterate (v1, st1, sg1 in run) is kept equal to the state between steps instead of copied,
+#     restored (on rejection) or copied back (on acceptance) only below z.
+# bnd (int64): the bounds shared with run().
+B_ABHI, B_RRHI, B_Z, B_HI, B_VO, B_TC = 0, 1, 2, 3, 4, 5
+
+
+@njit(cache=True)
+def _ensure_ab(ab, Kb, Cb, muu, dt, bnd, need):
+    """Columns < need of the step matrix M/Δt + C + Δt K in band storage (the expression of run's full build)."""
+    for c in range(bnd[B_ABHI], need):
+        ab[0, c] = Cb[0, c] + dt * Kb[0, c]
+        ab[1, c] = muu[c] / dt + Cb[1, c] + dt * Kb[1, c]
+        ab[2, c] = Cb[2, c] + dt * Kb[2, c]
+    if need > bnd[B_ABHI]:
+        bnd[B_ABHI] = need
+
+
+@njit(cache=True)
+def _ensure_rr(rr, muu, vold, dt, Ku, k0, c0, U1, v01, bnd, need):
+    """Rows < need of the step's right-hand side (the expression of run's full build)."""
+    for i in range(bnd[B_RRHI], need):
+        rr[i] = muu[i] * vold[i] / dt - Ku[i] - k0[i] * U1 - c0[i] * v01
+    if need > bnd[B_RRHI]:
+        bnd[B_RRHI] = need
+
+
+@njit(cache=True)
+def _solve_tri(law_id, ab, Kb, Cb, muu, dt, rr, Ku, k0, c0, vold, U1, v01, N, thr, mS, mK, vc, stick, sign, v,
+               max_iter, react, d, dl, du, b, bnd):
+    """_solve_step for the pure sheet (see the comment above): the same result to the last bit.
+    On entry v == vold (bitwise) and v = +0 on the dofs from bnd[B_VO] on; on exit bnd[B_Z] bounds the
+    dofs where v, stick or sign may have changed, bnd[B_HI] the rows of ``react`` that hold A v − r (from
+    there on the reaction is Ku, or +0 where Ku = ±0).  Returns 0 on success, 1 if the step failed."""
+    n = v.size
+    z = bnd[B_VO]
+    for outer in range(max_iter):
+        for i in range(z):
+            if stick[i]:
+                v[i] = 0.0
+        m = 0
+        for i in range(z - 1, -1, -1):
+            if not stick[i]:
+                m = i + 1
+                break
+        hi = min(n, z + 1)
+        _ensure_ab(ab, Kb, Cb, muu, dt, bnd, min(n, hi + 1))
+        _ensure_rr(rr, muu, vold, dt, Ku, k0, c0, U1, v01, bnd, hi)
+        ok = False
+        for it in range(40):
+            if m == 0:
+                ok = True
+                break
+            # dgtsv (see _gtsv), forming row i of the Newton system (_solve_step's R and J; a stuck row
+            # is the identity: R = 0, zeroed off-diagonals) just before elimination step i − 1; the
+            # row being eliminated (cd, cdu, cb: d, du, b of row i − 1 after step i − 2) is carried in
+            # registers, the rows are stored once final
+            cd = 0.0
+            cdu = 0.0
+            cb = 0.0
+            for i in range(m):
+                if stick[i]:
+                    R_ = 0.0
+                    bi = -R_
+                    di = 1.0
+                    dui = 0.0
+                    dlj = 0.0
+                else:
+                    s_ = ab[1, i] * v[i]
+                    dui = 0.0
+                    dlj = 0.0
+                    if i < n - 1:
+                        dui = ab[0, i + 1]
+                        s_ += dui * v[i + 1]
+                    if i >= 1:
+                        dlj = ab[2, i - 1]
+                        s_ += dlj * v[i - 1]
+                    R_ = s_ - rr[i]
+                    m_, dm_ = friction.evaluate(law_id, abs(v[i]), mS, mK, vc)
+                    R_ = R_ - (-m_ * N[i] * sign[i])
+                    bi = -R_
+                    di = ab[1, i] + dm_ * N[i]
+                if i > 0:
+                    j = i - 1
+                    last = i == m - 1
+                    if abs(cd) >= abs(dlj):
+                        if cd != 0.0:
+                            fact = dlj / cd
+                            di = di - fact * cdu
+                            bi = bi - fact * cb
+                        else:
+                            bnd[B_Z] = z
+                            return 1
+                        d[j] = cd
+                        du[j] = cdu
+                        b[j] = cb
+                        dl[j] = dlj if last else 0.0
+                    else:
+                        fact = cd / dlj
+                        d[j] = dlj
+                        temp = di
+                        di = cdu - fact * temp
+                        if not last:
+                            dl[j] = dui
+                            dui = -fact * dui
+                        else:
+                            dl[j] = dlj
+                        du[j] = temp
+                        b[j] = bi
+                        bi = cb - fact * bi
+                cd = di
+                cdu = dui
+                cb = bi
+            d[m - 1] = cd
+            du[m - 1] = cdu
+            b[m - 1] = cb
+            if d[m - 1] == 0.0:
+                bnd[B_Z] = z
+                return 1
+            # back substitution (x1, x2: the two rows below, in registers), with v += dv and the
+            # convergence measures of _solve_step (maxima: the order of the rows does not matter)
+            x = b[m - 1] / d[m - 1]
+            b[m - 1] = x
+            vi = v[m - 1] + x
+            v[m - 1] = vi
+            a = abs(vi)
+            fin = a < math.inf
+            scale = a
+            dmax = abs(x)
+            if m > 1:
+                x = (b[m - 2] - du[m - 2] * b[m - 1]) / d[m - 2]
+                b[m - 2] = x
+                vi = v[m - 2] + x
+                v[m - 2] = vi
+                a = abs(vi)
+                if not (a < math.inf):
+                    fin = False
+                if a > scale:
+                    scale = a
+                if abs(x) > dmax:
+                    dmax = abs(x)
+            x1 = b[m - 2] if m > 1 else 0.0
+            x2 = b[m - 1]
+            for i in range(m - 3, -1, -1):
+                t_ = b[i] - du[i] * x1
+                t_ = t_ - dl[i] * x2
+                x = t_ / d[i]
+                b[i] = x
+                x2 = x1
+                x1 = x
+                vi = v[i] + x
+                v[i] = vi
+                a = abs(vi)
+                if not (a < math.inf):
+                    fin = False
+                if a > scale:
+                    scale = a
+                if abs(x) > dmax:
+                    dmax = abs(x)
+            if scale < 1e-30:
+                scale = 1e-30
+            if not fin:
+                bnd[B_Z] = z
+                return 1
+            if dmax <= 1e-11 * scale + 1e-18:
+                ok = True
+                break
+        if not ok:
+            bnd[B_Z] = z
+            return 1
+        # reactions, reversals and releases (_solve_step's three loops, fused: the reaction of dof
+        # k + 1 is formed before dof k may be released, a reversed dof is not tested for release).
+        # Rows from hi on: stuck, reaction Ku (see above); those from bnd[B_TC] on are known to hold
+        # |Ku| <= threshold (neither has changed since they were tested).
+        changed = False
+        tc = bnd[B_TC]
+        kend = max(hi, tc)
+        tail_rel = False
+        rn = 0.0
+        if hi > 0:
+            rn = ab[1, 0] * v[0]
+            if n > 1:
+                rn += ab[0, 1] * v[1]
+            rn = rn - rr[0]
+        for k in range(kend):
+            if k < hi:
+                fs = rn
+                react[k] = fs
+                i = k + 1
+                if i < hi:
+                    s = ab[1, i] * v[i]
+                    if i < n - 1:
+                        s += ab[0, i + 1] * v[i + 1]
+                    s += ab[2, i - 1] * v[i - 1]
+                    rn = s - rr[i]
+                if not stick[k]:
+                    if v[k] * sign[k] <= 0.0:
+                        stick[k] = True
+                        changed = True
+                    continue
+            else:
+                fs = Ku[k]                  # stuck (every dof from z on is), reaction Ku or +0
+            if not abs(fs) > thr[k]:
+                continue
+            if k >= hi:
+                tail_rel = True
+            sign[k] = -1.0 if fs > 0.0 else 1.0
+            Aii = ab[1, k] if k < bnd[B_ABHI] else muu[k] / dt + Cb[1, k] + dt * Kb[1, k]
+            w = friction.node_slip_speed(law_id, abs(-fs / Aii), 1.0 / Aii, N[k], mS, mK, vc)
+            v[k] = sign[k] * max(w, 1e-6 * vc)
+            stick[k] = False
+            changed = True
+            if k + 1 > z:
+                z = k + 1
+        bnd[B_TC] = n if tail_rel else hi
+        if not changed:
+            bnd[B_Z] = z
+            bnd[B_HI] = hi
+            return 0
+    bnd[B_Z] = z
+    return 1
+
+
 @njit(cache=True)
 def _front(flags, x, L):
     """fronts.front_extent: extent from x = 0 of the leading run of True flags."""
@@ -313,6 +555,22 @@ def _front(flags, x, L):
 
 
 # --------------------------------------------------------------------------- the loop
+@njit(cache=True)
+def _ku_rows(Kb, bw, u, Ku, m):
+    """Rows 0 .. m−1 of Ku = K u (:func:`_matvec_banded`'s operations, row by row; bw = 1)."""
+    n = u.size
+    if bw != 1:
+        _matvec_banded(Kb, bw, u, Ku)
+        return
+    for i in range(m):
+        s = Kb[1, i] * u[i]
+        if i < n - 1:
+            s += Kb[0, i + 1] * u[i + 1]
+        if i >= 1:
+            s += Kb[2, i - 1] * u[i - 1]
+        Ku[i] = s
+
+
 @njit(cache=True)
 def run(law_id, prm, iprm, Kb, Cb, muu, k0, c0, K0row, C0row, mass0, fr, fr_node, ifr, x, w, p,
         u, v, stick, sign, slipped, fst, ist, cyc, ev, prec, ons, hist, if_t, if_slip, if_rate, if_tau,
@@ -335,6 +593,12 @@ def run(law_id, prm, iprm, Kb, Cb, muu, k0, c0, K0row, C0row, mass0, fr, fr_node
     n = u.size
     nfr = fr.size
     Nn = x.size
+    # the pure sheet's fast path (_solve_tri): bandwidth 1 and friction dof k = unknown dof k
+    tri = bw == 1 and nfr == n
+    if tri:
+        for k in range(nfr):
+            if fr[k] != k or fr_node[k] != k + 1:
+                tri = False
     ab = np.empty((2 * bw + 1, n))
     J = np.empty((2 * bw + 1, n))
     W = np.empty((n, 3 * bw + 1))
@@ -351,7 +615,22 @@ def run(law_id, prm, iprm, Kb, Cb, muu, k0, c0, K0row, C0row, mass0, fr, fr_node
     sg1 = np.empty(nfr)
     f1 = np.empty(nfr)
     Nf = np.empty(nfr)
-    slipping = np.empty(Nn, np.bool_)
+    thr = np.empty(nfr)
+    slipping = np.zeros(Nn, np.bool_)
+    bnd = np.zeros(6, np.int64)
+    bnd[B_TC] = n
+    # the iterate (v1, st1, sg1) equals the state (v, stick, sign) between steps; v = +0 from vo on;
+    # Ku is K u except on the rows < ku_dirty; slipping is False from node sl_hi + 1 on
+    for i in range(n):
+        v1[i] = v[i]
+    for k in range(nfr):
+        st1[k] = stick[k]
+        sg1[k] = sign[k]
+        Nf[k] = p[fr_node[k]] * w[fr_node[k]]
+        thr[k] = mS * Nf[k] * (1.0 + 1e-10)
+    vo = n
+    ku_dirty = n
+    sl_hi = nfr
     ab_dt = -1.0
     hcap = hist.shape[1]
     icap = if_t.size
@@ -371,22 +650,38 @@ def run(law_id, prm, iprm, Kb, Cb, muu, k0, c0, K0row, C0row, mass0, fr, fr_node
         U1 = ramp_displacement(t1, V, ramp)
         v01 = (U1 - u0) / dt
         if dt != ab_dt:
-            for q in range(2 * bw + 1):
-                for c in range(n):
-                    ab[q, c] = Cb[q, c] + dt * Kb[q, c] if q != bw else muu[c] / dt + Cb[q, c] + dt * Kb[q, c]
+            bnd[B_ABHI] = 0
+            if not tri:
+                for q in range(2 * bw + 1):
+                    for c in range(n):
+                        ab[q, c] = Cb[q, c] + dt * Kb[q, c] if q != bw else muu[c] / dt + Cb[q, c] + dt * Kb[q, c]
+                bnd[B_ABHI] = n
             ab_dt = dt
-        _matvec_banded(Kb, bw, u, Ku)
-        for i in range(n):
-            rr[i] = muu[i] * v[i] / dt - Ku[i] - k0[i] * U1 - c0[i] * v01
-        for k in range(nfr):
-            Nf[k] = p[fr_node[k]] * w[fr_node[k]]
-            st1[k] = stick[k]
-            sg1[k] = sign[k]
-        for i in range(n):
-            v1[i] = v[i]
-        status = _solve_step(law_id, ab, bw, rr, fr, Nf, mS, mK, vc, st1, sg1, v1, max_iter, f1,
-                             R, J, dv, react, W, ipiv, rev, T3)
+        if ku_dirty > 0:
+            _ku_rows(Kb, bw, u, Ku, ku_dirty)
+            if ku_dirty > bnd[B_TC]:
+                bnd[B_TC] = ku_dirty
+            ku_dirty = 0
+        if tri:
+            bnd[B_RRHI] = 0
+            bnd[B_VO] = vo
+            status = _solve_tri(law_id, ab, Kb, Cb, muu, dt, rr, Ku, k0, c0, v, U1, v01, Nf, thr, mS, mK, vc,
+                                st1, sg1, v1, max_iter, react, T3[0], T3[1], T3[2], R, bnd)
+            z = bnd[B_Z]
+            zk = z
+        else:
+            for i in range(n):
+                rr[i] = muu[i] * v[i] / dt - Ku[i] - k0[i] * U1 - c0[i] * v01
+            status = _solve_step(law_id, ab, bw, rr, fr, Nf, mS, mK, vc, st1, sg1, v1, max_iter, f1,
+                                 R, J, dv, react, W, ipiv, rev, T3)
+            z = n
+            zk = nfr
         if status != 0:
+            for i in range(z):
+                v1[i] = v[i]
+            for k in range(zk):
+                st1[k] = stick[k]
+                sg1[k] = sign[k]
             ist[NREJ_] += 1
             if dt <= dt_min * 1.0001:
                 ist[STOP_] = 1
@@ -395,7 +690,7 @@ def run(law_id, prm, iprm, Kb, Cb, muu, k0, c0, K0row, C0row, mass0, fr, fr_node
             continue
         vmx = 0.0
         dmx = 0.0
-        for k in range(nfr):
+        for k in range(zk):             # from zk on v1 = v = +0
             a = abs(v1[fr[k]])
             if a > vmx:
                 vmx = a
@@ -404,17 +699,28 @@ def run(law_id, prm, iprm, Kb, Cb, muu, k0, c0, K0row, C0row, mass0, fr, fr_node
                 dmx = d
         err = dmx / (rtol * max(vmx, vc))
         if err > 1.0 and dt > dt_min * 1.0001:
+            for i in range(z):
+                v1[i] = v[i]
+            for k in range(zk):
+                st1[k] = stick[k]
+                sg1[k] = sign[k]
             ist[NREJ_] += 1
             dt = max(dt_min, dt * max(0.2, 0.9 / err))
             continue
         # accept
-        for i in range(n):
+        for i in range(z):              # from z on v1 = +0: u unchanged
             u[i] = u[i] + dt * v1[i]
         a0 = (v01 - v0) / dt
-        for i in range(n):
+        vo = 0
+        for i in range(z):
             v[i] = v1[i]
+            if v1[i] != 0.0 or math.copysign(1.0, v1[i]) < 0.0:
+                vo = i + 1
+        if not tri:
+            vo = n
+        ku_dirty = min(n, z + 1)
         u0, v0, t = U1, v01, t1
-        for k in range(nfr):
+        for k in range(zk):
             stick[k] = st1[k]
             sign[k] = sg1[k]
         ist[NSTEP_] += 1
@@ -437,14 +743,19 @@ def run(law_id, prm, iprm, Kb, Cb, muu, k0, c0, K0row, C0row, mass0, fr, fr_node
                 f0 = 0.0
             F_T -= f0
         ratio = F_T / F_N
-        for j in range(Nn):
-            slipping[j] = False
-        for k in range(nfr):
+        # node flags: every friction dof from zk on is stuck, so only nodes up to the last bound move
+        kk = max(zk, sl_hi)
+        if not tri:
+            for j in range(Nn):
+                slipping[j] = False
+        for k in range(kk):
             slipping[fr_node[k]] = not stick[k]
+        sl_hi = zk
         if not lag:
             slipping[0] = v0 > 0.0
+        jhi = Nn if not tri else min(Nn, kk + 1)
         n_slipping = 0
-        for j in range(Nn):
+        for j in range(jhi):
             if slipping[j]:
                 slipped[j] = True
                 n_slipping += 1
@@ -518,6 +829,18 @@ def run(law_id, prm, iprm, Kb, Cb, muu, k0, c0, K0row, C0row, mass0, fr, fr_node
                 if_tau[s, j] = 0.0
                 if_p[s, j] = p[j]
                 if_stuck[s, j] = not slipping[j]
+            if tri:
+                # the friction forces of the accepted solve (_solve_step's f_out): the reaction of a
+                # stuck dof (A v − r below bnd[B_HI], Ku or +0 from there on), the law on a slipping one
+                for k in range(nfr):
+                    if stick[k]:
+                        if k < bnd[B_HI]:
+                            f1[k] = react[k]
+                        else:
+                            f1[k] = Ku[k] if Ku[k] != 0.0 else 0.0
+                    else:
+                        m_, dm_ = friction.evaluate(law_id, abs(v[k]), mS, mK, vc)
+                        f1[k] = -m_ * Nf[k] * sign[k]
             for k in range(nfr):
                 if_tau[s, fr_node[k]] = -f1[k] / w[fr_node[k]]
             if not lag:
@@ -536,6 +859,10 @@ def run(law_id, prm, iprm, Kb, Cb, muu, k0, c0, K0row, C0row, mass0, fr, fr_node
             if pmin < 0.0:
                 fst[T_], fst[DT_], fst[U0_], fst[V0_], fst[F_T_] = t, dt, u0, v0, max(F_T, 0.0)
                 return TENSILE
+            for k in range(nfr):
+                Nf[k] = p[fr_node[k]] * w[fr_node[k]]
+                thr[k] = mS * Nf[k] * (1.0 + 1e-10)
+            bnd[B_TC] = n
         # stopping
         n_ended = 0
         for e in range(ist[NEV_]):
