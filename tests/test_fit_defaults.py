@@ -35,10 +35,11 @@ from frictionfem.io.rundir import write_csv_atomic
 from frictionfem.sweep import load_sweep, read_results, run_sweep, sweep_from_dict
 
 ROOT = Path(__file__).resolve().parents[1]
-SHIPPED = ["sweep_load.toml", "sweep_accuracy_h20.toml", "sweep_reference_h40.toml", "sweep_load_oned.toml"]
+SHIPPED = ["sweep_load.toml", "sweep_accuracy_h20.toml", "sweep_reference_h40.toml", "sweep_load_oned.toml",
+           "sweep_law_block.toml", "sweep_law_block_h10.toml"]
 #: the two-group block sweeps take 15-30 s each on a shared 2-core machine (8 quick points; h40 reuses
 #: the 4 it shares with h20): marked slow, so ``-m "not slow"`` keeps this file near 30 s
-SLOW = {"sweep_accuracy_h20.toml", "sweep_reference_h40.toml"}
+SLOW = {"sweep_accuracy_h20.toml", "sweep_reference_h40.toml", "sweep_law_block.toml", "sweep_law_block_h10.toml"}
 LOAD_KEY = "loading.P_ext"
 #: the documented order of the automatic front column (docs/sweeps.md), written out here so that a
 #: change of it in frictionfem.fit fails the test
@@ -52,6 +53,8 @@ QUICK_SET = {
              "loading.U_max": 0.5, "output.plots": False},
 }
 QUICK_N_LOADS = {"block": 4, "oned": 5}
+#: the quick form keeps at most this many lengths (the first ones) of a sweep over geometry.L
+QUICK_N_LENGTHS = 2
 
 runner = CliRunner()
 
@@ -65,9 +68,16 @@ def quick_sweep(name: str) -> dict:
     if n is not None and len(grid[LOAD_KEY]) > n:
         vals = grid[LOAD_KEY]
         grid[LOAD_KEY] = [vals[i] for i in np.round(np.linspace(0, len(vals) - 1, n)).astype(int)]
+    if len(grid.get("geometry.L", [])) > QUICK_N_LENGTHS:
+        grid["geometry.L"] = grid["geometry.L"][:QUICK_N_LENGTHS]
     fixed = {**data.get("set", {}), **QUICK_SET[kind]}
     fixed = {k: v for k, v in fixed.items() if k not in grid}
     return {"base": str(ROOT / data["base"]), "kind": kind, "set": fixed, "grid": grid}
+
+
+def test_every_shipped_sweep_is_covered():
+    """A sweep file added to models/ without a quick fit test here fails."""
+    assert sorted(SHIPPED) == sorted(p.name for p in (ROOT / "models").glob("sweep_*.toml"))
 
 
 def expected_front(rows, groups_key, x="F_N", y="mu_M_steady"):

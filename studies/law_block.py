@@ -1,0 +1,291 @@
+"""Does mu_M = mu_K + C F_N^(-1/3) hold for the 2D block?  The law study of issue 17.
+
+    python studies/law_block.py --quick --out /tmp/law_block_quick            # CI: H/8, 8 points
+    nice python studies/law_block.py --sweep models/sweep_law_block_h10.toml --jobs 2 --out runs/law_block_h10
+    nice python studies/law_block.py --jobs 2 --out runs/law_block            # the issue's grid: H/20, resolve_fronts
+    python studies/law_block.py --results runs/law_block_h10/results.csv --out runs/law_block_h10   # analyse only
+
+The grid is a resumable sweep (``frictionfem sweep``; a rerun skips finished points): the default
+``models/sweep_law_block.toml`` is the issue's (H/20, ``solver.resolve_fronts = true``, L/H = 2, 4, 8, 16,
+8 loads over P_ext = 0.002-0.04, 7 bulk slips); ``models/sweep_law_block_h10.toml`` is the same grid at
+H/10 with the adaptive default (the CI tier; at H/10 the default agrees in distribution with a fixed-step
+reference at dt_front/2: ``studies/dt_convergence.py --ensemble 8 --mesh 0.1``).
+
+Output in --out (besides the sweep's ``results.csv``, ``sweep.json`` and ``points/``):
+
+* ``fits.json``: per L the exponent a of mu_M_steady - mu_K = C F_N^a with a bootstrap 95 % CI, R^2 and n,
+  fitted where the first cycle's front is short, ell_c < L/2 (``frictionfem.fit.fit_rows``; the front
+  column is chosen as ``frictionfem fit`` does with no options, and named; a group where none leaves 3
+  points is fitted over all its points and says so), and one global fit over all L;
+  the same for mu_M_first;
+* ``collapse.json``: for F_N, P_ext, L/ell_c (ell_c: the measured two-line ell_c of the first cycle) and
+  F_N*L, the rms scatter of ln(mu_M_steady - mu_K) about one power law of that variable over the
+  points of the per-L fits, ranked (smallest first);
+* ``law_block.png``: mu_M_steady - mu_K against F_N, one colour per L with the fits drawn (filled: fitted,
+  open: outside the range), and on the same axes the 1D sheet at the same L and P_ext (its numerics,
+  crosses, from ``models/oned_otsuki2013.toml``; its linear theory, dashed) unless ``--no-oned``;
+* ``oned.csv``: those 1D points.
+
+Everything is also printed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import shutil
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "studies"))
+
+SWEEP = ROOT / "models" / "sweep_law_block.toml"
+ONED_MODEL = ROOT / "models" / "oned_otsuki2013.toml"
+COLLAPSE_VARS = ("F_N", "P_ext", "L/ell_c", "F_N*L")
+QUICK = {"base": str(ROOT / "models" / "otsuki2013_2d.toml"), "kind": "block",
+         "description": "law_block --quick: H/8, V = 1e-4 (CI only)",
+         "set": {"mesh.element_size": 0.125, "loading.V": 1e-4, "loading.n_slip_events": 4, "loading.U_max": 1.0,
+                 "output.vtk": False, "output.plots": False},
+         "grid": {"geometry.L": [2.0, 4.0], "loading.P_ext": [0.004, 0.008, 0.016, 0.032]}}
+
+
+def run_grid(sweep, out: Path, jobs: int) -> list[dict]:
+    """Run (or resume) the sweep into ``out`` and return its rows."""
+    from frictionfem.sweep import read_results, run_sweep
+    res = run_sweep(sweep, jobs=jobs, out=out)
+    return read_results(res.results_csv if hasattr(res, "results_csv") else out / "results.csv")
+
+
+def fits(rows, y: str = "mu_M_steady") -> dict:
+    """Per-L fits and one global fit of y - mu_K = C F_N^a in the short-front regime."""
+    from frictionfem.fit import fit_rows
+    ok = [r for r in rows if r.get("status") == "ok"]
+    per_L = fit_rows(ok, x="F_N", y=y, by="geometry.L", y0="mu_K", ell="auto", n_boot=2000, seed=0)
+    col = per_L.get("ell")
+    if not isinstance(col, str):
+        # chosen per group: the global fit takes the column most groups used
+        used = [g.get("range", {}).get("front_column") for g in per_L["groups"]]
+        used = [c for c in used if c]
+        col = max(set(used), key=used.count) if used else "none"
+    glob = fit_rows(ok, x="F_N", y=y, by=None, y0="mu_K", ell=col, n_boot=2000, seed=0)
+    glob["groups"] = [dict(g, group="all L") for g in glob["groups"]]
+    return {"y": y, "per_L": per_L, "global": glob}
+
+
+def _front_col(fit: dict) -> str:
+    e = fit["global"].get("ell") or fit["per_L"].get("ell")
+    return e if isinstance(e, str) and e not in ("auto", "none") else "ell_c_two_line"
+
+
+def fitted_rows(rows, fit: dict) -> list[dict]:
+    """The rows inside the fit range of their L's per-L fit (what the collapse test ranks)."""
+    out = []
+    for L, g in _groups_by_L(fit).items():
+        xs = {round(p["x"], 12) for p in g.get("points", []) if p.get("in_range")}
+        out += [r for r in rows if r.get("status") == "ok" and float(r["L"]) == L
+                and round(float(r["F_N"]), 12) in xs and float(r["mu_M_steady"]) > float(r["mu_K"])]
+    return out
+
+
+def collapse(rows, fit: dict) -> list[dict]:
+    """Scatter of ln(mu_M_steady - mu_K) about one power law of each candidate variable, over the
+    points of the per-L fits, ranked; L/ell_c uses the measured ell_c_two_line of the first cycle."""
+    from collapse import scatter_about_power_law
+    rr = [r for r in fitted_rows(rows, fit) if math.isfinite(float(r.get("ell_c_two_line", math.nan)))]
+    if len(rr) < 3:
+        return []
+    c = lambda k: np.array([float(r[k]) for r in rr])  # noqa: E731
+    L, F, P, lc = c("L"), c("F_N"), c("P_ext"), c("ell_c_two_line")
+    d = c("mu_M_steady") - c("mu_K")
+    X = {"F_N": F, "P_ext": P, "L/ell_c": L / lc, "F_N*L": F * L}
+    out = []
+    for name in COLLAPSE_VARS:
+        rms, slope = scatter_about_power_law(X[name], d)
+        out.append({"variable": name, "rms_ln_residual": rms, "slope": slope, "n": len(rr)})
+    out.sort(key=lambda e: (not math.isfinite(e["rms_ln_residual"]), e["rms_ln_residual"]))
+    return out
+
+
+def _oned_point(L: float, P: float, n_slip: int) -> dict:
+    """The 1D sheet at the block's L and P_ext: its numerics (steady cycles) and linear theory."""
+    from frictionfem.oned import theory
+    from frictionfem.oned.config import load_config
+    from frictionfem.oned.model import simulate
+    u_max = max(0.2, 4.0 * n_slip * 0.38 * P * L * L)
+    cfg = load_config(ONED_MODEL, [f"geometry.L={L!r}", f"loading.P_ext={P!r}", f"loading.n_slip_events={n_slip}",
+                                   f"loading.U_max={u_max!r}", "output.plots=false"])
+    t0 = time.perf_counter()
+    s = simulate(cfg).summary
+    pr = dict(theory.params_from_config(cfg), initial_stress="kinetic")
+    val, bound, _why = theory.mu_M_theory_bound(P, L, pr)
+    return {"L": L, "P_ext": P, "F_N": P * L, "mu_K": cfg.friction.mu_K, "mu_M_first": s["mu_M_first"],
+            "mu_M_steady": s["mu_M_steady"], "mu_M_steady_stderr": s["mu_M_steady_stderr"],
+            "mu_M_linear_theory": float(val), "theory_bound": bound or "", "n_cycles": len(s["mu_M"]),
+            "wall_s": time.perf_counter() - t0}
+
+
+def oned_rows(rows, jobs: int, n_slip: int = 7) -> list[dict]:
+    from joblib import Parallel, delayed
+    pts = sorted({(float(r["L"]), float(r["P_ext"])) for r in rows})
+    return Parallel(n_jobs=jobs)(delayed(_oned_point)(L, P, n_slip) for L, P in pts)
+
+
+def _read_oned(path: Path, rows) -> list[dict]:
+    """The 1D points of an earlier run of the study, if they cover every (L, P_ext) of ``rows``."""
+    if not path.is_file():
+        return []
+    with open(path, newline="") as fh:
+        got = [{k: (v if k == "theory_bound" else float(v)) for k, v in r.items()} for r in csv.DictReader(fh)]
+    have = {(q["L"], q["P_ext"]) for q in got}
+    need = {(float(r["L"]), float(r["P_ext"])) for r in rows}
+    return got if need <= have else []
+
+
+def _groups_by_L(fit: dict) -> dict:
+    out = {}
+    for g in fit["per_L"]["groups"]:
+        key = g["group"]
+        key = key.get("geometry.L") if isinstance(key, dict) else key
+        key = key[0] if isinstance(key, (tuple, list)) and key else key
+        try:
+            out[float(key)] = g
+        except (TypeError, ValueError):
+            pass
+    return out
+
+
+def plot(rows, fit: dict, oned: list[dict], path: Path) -> Path:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    by_L = _groups_by_L(fit)
+    fitted = fitted_rows(rows, fit)
+    fig, ax = plt.subplots(figsize=(7.4, 5.4))
+    Ls = sorted({float(r["L"]) for r in rows})
+    for i, L in enumerate(Ls):
+        col = f"C{i}"
+        rr = sorted([r for r in rows if float(r["L"]) == L and r.get("status") == "ok"
+                     and float(r["mu_M_steady"]) > float(r["mu_K"])], key=lambda r: float(r["F_N"]))
+        if rr:
+            F = np.array([float(r["F_N"]) for r in rr])
+            d = np.array([float(r["mu_M_steady"]) - float(r["mu_K"]) for r in rr])
+            e = np.array([float(r.get("mu_M_steady_stderr") or 0.0) for r in rr])
+            e = np.where(np.isfinite(e), e, 0.0)
+            inr = np.array([any(r is q for q in fitted) for r in rr], dtype=bool)
+            ax.errorbar(F[inr], d[inr], yerr=e[inr], fmt="o", color=col, ms=5, capsize=2)
+            ax.errorbar(F[~inr], d[~inr], yerr=e[~inr], fmt="o", mfc="none", color=col, ms=5, capsize=2)
+        lab = f"2D, L/H = {L:g}"
+        g = by_L.get(L)
+        if g is not None and g.get("status") == "ok":
+            xx = np.geomspace(g["range"]["x_min_used"], g["range"]["x_max_used"], 20)
+            ax.plot(xx, g["C"] * xx ** g["a"], "-", color=col)
+            lab += f": a = {g['a']:.3f} [{g['a_ci'][0]:.3f}, {g['a_ci'][1]:.3f}]"
+        ax.plot([], [], "o-", color=col, label=lab)
+        o = sorted([q for q in oned if q["L"] == L], key=lambda q: q["F_N"])
+        if o:
+            F1 = np.array([q["F_N"] for q in o])
+            ax.plot(F1, [q["mu_M_steady"] - q["mu_K"] for q in o], "x", color=col, ms=6)
+            th = np.array([q["mu_M_linear_theory"] - q["mu_K"] for q in o])
+            m = th > 0
+            ax.plot(F1[m], th[m], "--", color=col, lw=1)
+    if oned:
+        ax.plot([], [], "kx", label="1D sheet, numerics (steady cycles)")
+        ax.plot([], [], "k--", lw=1, label="1D linear theory (bounded to [μ_K, μ_S])")
+    ok = [r for r in rows if r.get("status") == "ok" and float(r["mu_M_steady"]) > float(r["mu_K"])]
+    if ok:
+        F = np.array([float(r["F_N"]) for r in ok])
+        d = np.array([float(r["mu_M_steady"]) - float(r["mu_K"]) for r in ok])
+        F0, d0 = float(np.exp(np.mean(np.log(F)))), float(np.exp(np.mean(np.log(d))))
+        xx = np.geomspace(F.min(), F.max(), 10)
+        ax.plot(xx, 0.7 * d0 * (xx / F0) ** (-1 / 3), "k:", lw=1, label=r"slope $-1/3$ (guide)")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel(r"$F_N = P_{ext} L$  (units of $E H$)")
+    ax.set_ylabel(r"$\mu_M - \mu_K$  (steady cycles, mean $\pm$ s.e.)")
+    ax.set_title("2D block, steady cycles: filled = in the per-L fit, open = outside its range", fontsize=10)
+    ax.legend(fontsize=7, loc="lower left")
+    fig.tight_layout()
+    tmp = path.with_suffix(".tmp.png")
+    fig.savefig(tmp, dpi=130)
+    plt.close(fig)
+    tmp.replace(path)
+    return path
+
+
+def _write_json(path: Path, obj) -> None:
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(obj, indent=2, default=float), encoding="utf-8")
+    tmp.replace(path)
+
+
+def _print_fit(f: dict) -> None:
+    print(f"{f['y']} - mu_K = C F_N^a ({f['per_L'].get('ell_choice', {}).get('reason', '')}):")
+    print(f"  {'group':>14s} {'a':>8s} {'95 % CI':>20s} {'R2':>6s} {'n':>3s}  F_N range, rule")
+    for g in list(f["per_L"]["groups"]) + list(f["global"]["groups"]):
+        if g.get("status") != "ok":
+            print(f"  {str(g['group']):>14s}  no fit: {g.get('error', g.get('status'))}")
+            continue
+        rg = g["range"]
+        print(f"  {str(g['group']):>14s} {g['a']:8.3f} [{g['a_ci'][0]:7.3f}, {g['a_ci'][1]:7.3f}] {g['r2']:6.3f} "
+              f"{g['n']:3d}  {rg['x_min_used']:.3g}-{rg['x_max_used']:.3g}, {rg.get('rule', '')}")
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--out", type=Path, required=True, help="sweep and study folder")
+    ap.add_argument("--sweep", type=Path, default=SWEEP, help=f"sweep TOML (default {SWEEP.relative_to(ROOT)})")
+    ap.add_argument("--quick", action="store_true", help="CI: H/8, V = 1e-4, L/H = 2 and 4, 4 loads, 4 slips")
+    ap.add_argument("--results", type=Path, default=None, help="analyse an existing results.csv instead of running")
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--no-oned", action="store_true", help="leave out the 1D sheet on the figure")
+    a = ap.parse_args(argv)
+    a.out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    if a.results is not None:
+        from frictionfem.sweep import read_results
+        if a.results.resolve() != (a.out / "results.csv").resolve():
+            shutil.copyfile(a.results, a.out / "results.csv")
+        rows = read_results(a.out / "results.csv")
+    else:
+        from frictionfem.sweep import load_sweep, sweep_from_dict
+        sw = sweep_from_dict(QUICK, origin="law_block --quick", base_dir=ROOT) if a.quick else load_sweep(a.sweep)
+        rows = run_grid(sw, a.out, a.jobs)
+    t_grid = time.perf_counter() - t0
+    done = [r for r in rows if r.get("status") == "ok"]
+    print(f"{len(done)} of {len(rows)} points finished ({t_grid:.0f} s)")
+    if len(done) < 3:
+        raise SystemExit("law_block: fewer than 3 finished points: nothing to fit yet (rerun to resume the sweep)")
+    f_st, f_first = fits(rows, "mu_M_steady"), fits(rows, "mu_M_first")
+    _print_fit(f_st)
+    _print_fit(f_first)
+    col = _front_col(f_st)
+    cl = collapse(rows, f_st)
+    print("collapse of ln(mu_M_steady - mu_K) onto one power law (rms of the residuals, smallest first):")
+    for c in cl:
+        print(f"  {c['variable']:>8s}: rms {c['rms_ln_residual']:.4f}, slope {c['slope']:+.3f} (n = {c['n']})")
+    oned = []
+    if not a.no_oned:
+        oned = _read_oned(a.out / "oned.csv", rows) or oned_rows(rows, a.jobs, n_slip=4 if a.quick else 7)
+        keys = list(oned[0]) if oned else []
+        tmp = a.out / "oned.csv.tmp"
+        with open(tmp, "w", newline="") as fh:
+            w = csv.DictWriter(fh, keys)
+            w.writeheader()
+            w.writerows(oned)
+        tmp.replace(a.out / "oned.csv")
+    _write_json(a.out / "fits.json", {"mu_M_steady": f_st, "mu_M_first": f_first, "front_column": col})
+    _write_json(a.out / "collapse.json", {"front_column": col, "ranking": cl})
+    png = plot(rows, f_st, oned, a.out / "law_block.png")
+    print(f"wrote {a.out / 'fits.json'}, {a.out / 'collapse.json'}, {png} ({time.perf_counter() - t0:.0f} s)")
+    return {"fits": f_st, "fits_first": f_first, "collapse": cl, "rows": rows, "oned": oned}
+
+
+if __name__ == "__main__":
+    main()
