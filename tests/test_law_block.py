@@ -1,0 +1,84 @@
+"""The analysis of studies/law_block.py against results whose law is known exactly.
+
+Synthetic results.csv files, written the way a sweep writes them, obey mu_M_steady - mu_K = C X^a
+with a chosen variable X (F_N alone, or F_N*L) and exponent a.  The study must fit a per L, find
+the global exponent when the lengths collapse, and rank the variable that generated the data first
+in the collapse test.  (The sweep that produces real results is covered by tests/test_fit_defaults.py.)
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from frictionfem.sweep import RESULT_COLUMNS, write_results
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "studies"))
+
+import law_block  # noqa: E402
+
+MU_K = 0.1
+
+
+def synthetic(path: Path, a: float, variable: str, lengths=(2.0, 4.0, 8.0), noise: float = 0.0) -> Path:
+    rng = np.random.default_rng(1)
+    rows = []
+    for L in lengths:
+        for P in np.geomspace(0.002, 0.04, 8):
+            F = P * L
+            X = {"F_N": F, "F_N*L": F * L}[variable]
+            d = 0.05 * X ** a * (1.0 + noise * rng.standard_normal())
+            rows.append({"geometry.L": L, "loading.P_ext": P, "status": "ok", "L": L, "P_ext": P, "F_N": F,
+                         "mu_K": MU_K, "mu_S": 0.38, "mu_M_steady": MU_K + d, "mu_M_steady_stderr": 1e-4 * d,
+                         "mu_M_first": MU_K + 1.1 * d, "ell_c": 0.2 * L, "ell_c_two_line": 0.3 * L * (0.002 / P) ** 0.2,
+                         "ell_c_theory": math.nan, "hash": f"{L}-{P}", "run_dir": "", "error": "",
+                         "stop_reason": "n_slip_events"})
+    write_results(rows, path, ["geometry.L", "loading.P_ext"], RESULT_COLUMNS)
+    return path
+
+
+def test_exact_power_law_of_F_N_is_recovered_per_length_and_globally(tmp_path):
+    csv = synthetic(tmp_path / "results.csv", -1 / 3, "F_N")
+    out = law_block.main(["--results", str(csv), "--out", str(tmp_path), "--no-oned"])
+    groups = out["fits"]["per_L"]["groups"]
+    assert len(groups) == 3
+    for g in groups:
+        assert g["status"] == "ok" and g["n"] == 8
+        assert g["a"] == pytest.approx(-1 / 3, abs=1e-9)
+    glob = out["fits"]["global"]["groups"][0]
+    assert glob["n"] == 24 and glob["a"] == pytest.approx(-1 / 3, abs=1e-9)
+    # the data depend on F_N alone: it collapses them exactly, and ranks first
+    ranking = out["collapse"]
+    assert ranking[0]["variable"] == "F_N" and ranking[0]["rms_ln_residual"] < 1e-9
+    assert all(c["rms_ln_residual"] > 1e-3 for c in ranking[1:])
+    saved = json.loads((tmp_path / "fits.json").read_text())
+    assert saved["mu_M_steady"]["per_L"]["groups"][0]["a"] == pytest.approx(-1 / 3, abs=1e-9)
+    assert (tmp_path / "law_block.png").stat().st_size > 10_000
+
+
+def test_collapse_ranks_the_generating_variable_first(tmp_path):
+    csv = synthetic(tmp_path / "results.csv", -0.25, "F_N*L", noise=0.01)
+    out = law_block.main(["--results", str(csv), "--out", str(tmp_path), "--no-oned"])
+    ranking = out["collapse"]
+    assert ranking[0]["variable"] == "F_N*L"
+    assert ranking[0]["slope"] == pytest.approx(-0.25, abs=0.02)
+    # per L the exponent is the same, -0.25, within the bootstrap CI of 1 % noise
+    for g in out["fits"]["per_L"]["groups"]:
+        assert g["a_ci"][0] <= -0.25 <= g["a_ci"][1]
+    # F_N alone does not collapse lengths whose law is in F_N*L: its scatter is much larger
+    by_var = {c["variable"]: c["rms_ln_residual"] for c in ranking}
+    assert by_var["F_N"] > 5 * by_var["F_N*L"]
+
+
+def test_too_few_points_is_a_clear_error(tmp_path):
+    csv = synthetic(tmp_path / "results.csv", -1 / 3, "F_N", lengths=(2.0,))
+    rows = (tmp_path / "results.csv").read_text().splitlines()
+    (tmp_path / "results.csv").write_text("\n".join(rows[:3]) + "\n")    # header + 2 points
+    with pytest.raises(SystemExit, match="fewer than 3 finished points"):
+        law_block.main(["--results", str(csv), "--out", str(tmp_path), "--no-oned"])
