@@ -2,7 +2,8 @@
 
     python studies/granular_shear.py [--quick] [--out runs/granular_shear] [--jobs 2]
                                      [--talk-length 400] [--v-kw 1e-3] [--drive 120] [--t-max 1.2e5]
-    python studies/granular_shear.py --benchmark [--bench-n 2000]
+    python studies/granular_shear.py --benchmark [--bench-n 2000] [--bench-repeats 5] [--bench-dmin 0.5]
+                                     [--bench-threads 1,2]
 
 The talk (seed: matsukawa_talk_friction_scales.txt, second half) scans, around k = 0.05, W = 4.5,
 v = 2.5e-4 (power-law sizes 0.2–2.0):  k = 0.5, 0.25, 0.1, 0.05 (W = 4.5);  W = 0.5, 1.5, 3.5, 5.5
@@ -24,6 +25,11 @@ force drops and of the plate slips, ML fits), ``beta.png`` (β′ against k, W, 
 ``friction_vs_W.png`` (F̄ and the mean maximum against W with line fits) and, last, ``summary.json`` (fits,
 timings, the benchmark).  β′ uses the same cutoff in every run, s_min = 10 × the noise threshold (ΔF) or
 that over k (ΔX); ``results.csv`` has the Kolmogorov–Smirnov-chosen cutoff as well (``*_ks``).  ``--quick`` (CI, < 1 min): a 60-grain cell, two values per scan.
+
+``--benchmark``: particle-steps/s at 2,000 disks of the serial engine and of the parallel engine on 1 and 2
+threads (``numba.set_num_threads``), in one process from the same packed state, their ratios, whether
+they end in the same state bit for bit, and the load average (``os.getloadavg``) before and after — on
+a shared machine the numbers mean little without it.
 """
 
 from __future__ import annotations
@@ -295,9 +301,13 @@ def main(argv=None):
     ap.add_argument("--benchmark", action="store_true", help="only print particle-steps/s at --bench-n disks")
     ap.add_argument("--bench-n", type=int, default=2000)
     ap.add_argument("--bench-repeats", type=int, default=5)
+    ap.add_argument("--bench-dmin", type=float, default=0.5, help="smallest diameter of the benchmark cell "
+                    "(0.2: the talk's sizes, models/granular_shear_talk.toml)")
+    ap.add_argument("--bench-threads", default="1,2", help="thread counts of the parallel engine, e.g. 1,2")
     args = ap.parse_args(argv)
+    threads = tuple(int(t) for t in args.bench_threads.split(","))
     if args.benchmark:
-        S.benchmark(args.bench_n, 2000, args.bench_repeats)
+        S.benchmark(args.bench_n, 2000, args.bench_repeats, threads=threads, d_min=args.bench_dmin)
         return                                    # (the full study also ends with it)
     if args.quick:
         args.drive, args.t_max, args.v_kw = 40.0, 8000.0, 5e-3
@@ -342,8 +352,8 @@ def main(argv=None):
         sel = [rw for rw in rows if name in rw["scans"].split("+") and (not fitted or rw["beta_F"] is not None)]
         return min(sel, key=lambda rw: best * rw[name]) if sel else None
 
-    bench = (S.benchmark(300, 300, 2, pack_steps=2000) if args.quick else
-             S.benchmark(args.bench_n, 2000, args.bench_repeats))
+    bench = (S.benchmark(300, 300, 2, pack_steps=2000, threads=threads) if args.quick else
+             S.benchmark(args.bench_n, 2000, args.bench_repeats, threads=threads, d_min=args.bench_dmin))
     summary = {"quick": args.quick, "talk_length": args.talk_length, "cell_Lx": Lx, "scale": args.scale,
                "v_kw": args.v_kw, "drive": args.drive, "t_max": args.t_max, "n_runs": len(rows),
                "weakest_spring": pick("k", 1), "largest_load": pick("W", -1), "slowest_drive": pick("v", 1),

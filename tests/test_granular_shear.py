@@ -373,3 +373,223 @@ def test_shear_command_through_typer_writes_the_run_folder(tmp_path):
     assert r.exit_code == 2 and "already exists" in r.output
     r = runner.invoke(app, [str(model), "--out", str(tmp_path / "bad"), "--set", "plate.v=-1"])
     assert r.exit_code == 2 and "plate.v" in r.output and not (tmp_path / "bad").exists()
+
+
+# ----------------------------------------------------------------------------- the parallel engine (issue 18)
+def _random_packing(n=400, seed=7, Lx=16.0, phi=0.9):
+    """Disks (d = 0.5-1.2) at random in a periodic strip at area fraction phi (many overlaps, some deep),
+    random velocities and spins: a state with contacts of every kind for the force tests."""
+    rng = np.random.default_rng(seed)
+    d = rng.uniform(0.5, 1.2, n)
+    H = float(np.sum(np.pi * d ** 2 / 4)) / (phi * Lx)
+    x, y = rng.random(n) * Lx, rng.random(n) * H
+    m = 4 / math.pi * np.pi * d ** 2 / 4
+    return S.Cell(Lx, x, y, 0.5 * d, m, n, 0, vx=0.1 * rng.standard_normal(n), vy=0.1 * rng.standard_normal(n),
+                  w=0.1 * rng.standard_normal(n))
+
+
+def _pair_forces_both(cell, laws, sim, rng):
+    """(serial, parallel 1 thread, parallel 2 threads) contact forces of the state of ``sim``, with random
+    tangential springs ζ in the histories (some beyond the Coulomb cap)."""
+    import numba
+    from frictionfem.granular.shear import parallel as SP
+    sim.hist[:, 1] = 2.0 * rng.standard_normal(sim.hist.shape[0]) * 0.05
+    c = cell
+    ax, ay, aw = np.zeros(c.N), np.zeros(c.N), np.zeros(c.N)
+    fx, fy = S._initial_forces(c.x, c.y, c.vx, c.vy, c.w, ax, ay, aw, c.r, sim.inv_m, sim.inv_I, c.n_free, c.n_bottom,
+                               sim.start, sim.nbr, sim.hist, sim.ncode, sim.npar, sim.gcoef, sim.tcode, sim.tpar, c.Lx,
+                               0.0)
+    ref = (fx, fy, aw)                             # (the serial loop gives the torques as aw = tq/I)
+    out = []
+    for nt in (1, 2):
+        nt = min(nt, numba.config.NUMBA_NUM_THREADS)
+        numba.set_num_threads(nt)
+        px, py, tq = SP.pair_forces(nt, c.x, c.y, c.vx, c.vy, c.w, c.r, sim.inv_m, c.n_free, c.n_bottom, sim.start,
+                                    sim.nbr, sim.hist, sim.ncode, sim.npar, sim.gcoef, sim.tcode, sim.tpar, c.Lx)
+        out.append((px, py, tq * sim.inv_I))
+    numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+    return ref, out
+
+
+@pytest.mark.parametrize("normal", ["linear", "kuwabara_kono"])
+def test_parallel_pair_forces_equal_the_serial_loop_on_a_random_packing(normal):
+    """The parallel passes (pair pass + per-grain gather, 1 and 2 threads) give the serial loop's forces and
+    torques on a dense random packing: to 1e-12 relative (the requirement), and in fact bit for bit (each
+    grain's force is the same sum in the same order).  The packing has a few thousand contacts."""
+    cell = _random_packing()
+    laws = S.make_laws(normal=normal, k_n=1.0, e_n=0.5, damping=0.2, mu=0.5)
+    sim = S.Simulation(cell, laws, 0.01)
+    ref, out = _pair_forces_both(cell, laws, sim, np.random.default_rng(3))
+    n_contacts = int(np.sum(np.abs(ref[0]) > 0))
+    assert n_contacts > 300
+    for got in out:
+        for a, b in zip(got, ref):
+            np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12 * float(np.max(np.abs(b))))
+            assert np.array_equal(a, b)
+
+
+def test_parallel_engine_conserves_momentum_in_a_closed_periodic_box():
+    """No walls, no plate, no gravity, periodic in x: the contact forces (serial loop, parallel passes on 1
+    and 2 threads) sum to zero to round-off, and the total momentum of the grains stays what it was over 150
+    steps of the parallel engine, to round-off of the sum of |m v|, while the packing relaxes (the momentum
+    of single grains changes by O(1)).  (The run on one thread: the thread count does not change a bit,
+    see the next test, and two threads on a busy machine wait for each other at every step.)"""
+    cell = _random_packing(300, seed=11, phi=0.85)
+    laws = S.make_laws(k_n=1.0, e_n=0.5, mu=0.5)
+    dt = S.min_contact_time(cell, laws) / 20
+    sim = S.Simulation(cell, laws, dt, engine="parallel", threads=1)
+    ref, out = _pair_forces_both(cell, laws, sim, np.random.default_rng(5))
+    for fx, fy, _ in (ref, *out):
+        tot = float(np.sum(np.abs(fx)) + np.sum(np.abs(fy)))
+        assert tot > 1.0
+        assert abs(float(np.sum(fx))) < 1e-13 * tot and abs(float(np.sum(fy))) < 1e-13 * tot
+    sim.hist[:] = 0.0
+    m = cell.m
+
+    def momentum():
+        return np.array([np.sum(m * cell.vx), np.sum(m * cell.vy)]), float(np.sum(m * np.hypot(cell.vx, cell.vy)))
+
+    p0, s0 = momentum()
+    v0 = cell.vx.copy()
+    sim.run(150, 50)
+    p1, s1 = momentum()
+    assert np.max(np.abs(m * (cell.vx - v0))) > 0.05 * np.max(m * np.abs(v0))       # the grains did collide
+    assert np.all(np.abs(p1 - p0) < 1e-12 * max(s0, s1))
+    assert sim.n_rebuilds > 0
+
+
+@pytest.mark.parametrize("n,Lx,skin,normal,tangential", [(60, 10.0, 0.02, "linear", "cundall_strack"),
+                                                          (400, 24.0, 0.05, "linear", "cundall_strack"),
+                                                          (60, 10.0, 0.02, "kuwabara_kono", "walton_braun")])
+def test_parallel_engine_runs_the_serial_engines_trajectory_bit_for_bit(n, Lx, skin, normal, tangential):
+    """Shear cell, packing then driven shear with list rebuilds every few steps (small skin): the parallel
+    engine on 1 and 2 threads (the latter cut into other chunks) records the same series and ends in the
+    same state as the serial engine, bit for bit — with the default laws (which the parallel pair pass
+    writes out instead of calling the force-scheme dispatchers) and with others (which it calls).  (Few
+    steps: two threads on a busy machine wait for each other at every step.)"""
+    from frictionfem.granular.shear.run import cell_from_config
+    from frictionfem.granular.shear.config import laws_from_config
+    cfg = _cfg(0.01, 1e-2, 100.0, 0.0, grains__n=n, cell__Lx=Lx, run__skin=skin, cell__fill_fraction=0.7,
+               plate__W=0.5, contact__normal=normal, contact__tangential=tangential)
+    cell, laws = cell_from_config(cfg), laws_from_config(cfg)
+    base = S.Simulation(cell, laws, S.min_contact_time(cell, laws) / 20, skin=skin)
+    base.set_drive(v=0.0)
+    base.run(2000, 50)                                        # compact: contacts everywhere
+    base.set_drive(v=0.05, force=0.3 * cell.W)
+    runs = []
+    for eng, nt, chunk in (("serial", 1, 20000), ("parallel", 1, 20000), ("parallel", 2, 37)):
+        s = base.clone(eng, nt)
+        rec = s.run(150, 7, chunk=chunk)
+        runs.append((rec, s))
+    ref_rec, ref = runs[0]
+    assert ref.n_rebuilds - base.n_rebuilds > 5 and ref_rec["n_contacts"].min() > n / 4
+    for rec, s in runs[1:]:
+        for key in S.REC_FIELDS:
+            assert np.array_equal(rec[key], ref_rec[key]), key
+        for a in ("x", "y", "vx", "vy", "w", "plate"):
+            assert np.array_equal(getattr(s.cell, a), getattr(ref.cell, a)), a
+        assert np.array_equal(s.hist, ref.hist) and np.array_equal(s.nbr, ref.nbr)
+        assert s.n_rebuilds == ref.n_rebuilds
+
+
+def test_parallel_neighbour_list_equals_the_serial_one():
+    from frictionfem.granular.shear import parallel as SP
+    cell = _random_packing(500, seed=2)
+    e = np.zeros(1, np.int64)
+    a = S.build_neighbours(cell.x, cell.y, cell.r, cell.n_free, 0, cell.Lx, 0.1, e, e, np.zeros((0, 7)))
+    a[2][:] = np.random.default_rng(1).random(a[2].shape)
+    cell.x = np.mod(cell.x + 0.03, cell.Lx)
+    b = S.build_neighbours(cell.x, cell.y, cell.r, cell.n_free, 0, cell.Lx, 0.1, *a)
+    c = SP.build_neighbours_parallel(2, cell.x, cell.y, cell.r, cell.n_free, 0, cell.Lx, 0.1, *a)
+    for u, v in zip(b, c):
+        assert np.array_equal(u, v)
+    assert np.count_nonzero(b[2][:, 0]) > 0.5 * b[2].shape[0]           # histories carried over
+
+
+def test_run_engine_and_threads_do_not_change_the_summary(tmp_path):
+    """A short run of the default model's physics (tiny cell) with run.engine = serial (the old engine) and
+    with the parallel engine on 2 threads: the same summary, key for key, apart from timings."""
+    from frictionfem.granular.shear.run import run_shear
+    out = []
+    for eng, nt in (("serial", 1), ("parallel", 2)):
+        cfg = load_config("models/granular_shear.toml", ["grains.n=60", "cell.Lx=10", "run.t_pack=100",
+                                                         "run.t_shear=200", "run.t_transient=20",
+                                                         f"run.engine={eng!r}", f"run.threads={nt}",
+                                                         "output.plots=false", "output.series=false"])
+        out.append(run_shear(cfg, tmp_path / eng))
+    a, b = out
+    assert a["engine"] == "serial" and b["engine"] == "parallel"
+    timing = {"shear_wall_s", "pack_wall_s", "particle_steps_per_s", "run_dir", "engine", "threads"}
+    assert set(a) == set(b)
+    for key in set(a) - timing:
+        assert json.dumps(a[key], sort_keys=True) == json.dumps(b[key], sort_keys=True), key
+
+
+def test_config_refuses_bad_sizes_too_few_grains_and_a_still_drive_naming_the_range():
+    with pytest.raises(ConfigError, match=r"grains\.d_max = 0\.2 is out of range; allowed: d_max > grains\.d_min "
+                                          r"\(0\.2\)"):
+        validate({"grains": {"d_min": 0.2, "d_max": 0.2}})
+    with pytest.raises(ConfigError, match=r"grains\.d_max = 1\.0 is out of range; allowed: d_max > grains\.d_min"):
+        validate({"grains": {"d_min": 1.5, "d_max": 1.0, "distribution": "uniform"}})
+    # one layer across Lx = 20 of the default power law on [0.5, 2] (mean diameter 0.8): 25 grains
+    with pytest.raises(ConfigError, match=r"grains\.n = 24 is out of range; allowed: n >= 25, the grains of one "
+                                          r"layer across the cell: ceil\(cell\.Lx / mean diameter\) = ceil\(20 / 0\.8\)"):
+        validate({"grains": {"n": 24}})
+    assert validate({"grains": {"n": 25}}).grains.n == 25
+    with pytest.raises(ConfigError, match=r"grains\.n = 9 is out of range; allowed: n >= 10, .*ceil\(20 / 2\)"):
+        validate({"grains": {"n": 9, "distribution": "monodisperse", "d": 2.0}})
+    # the talk's sizes, 0.2-2 with n(D) ∝ D^-3: mean diameter (1/0.2 - 1/2) / ((1/0.2² - 1/2²)/2) = 4/11
+    with pytest.raises(ConfigError, match=r"allowed: n >= 88, .*ceil\(32 / 0\.3636\)"):
+        validate({"grains": {"n": 87, "d_min": 0.2}, "cell": {"Lx": 32.0}})
+    for v in (0.0, -1e-3):
+        with pytest.raises(ConfigError, match=r"plate\.v = .* is out of range; allowed: 0 < v"):
+            validate({"plate": {"v": v}})
+    with pytest.raises(ConfigError, match=r"run\.threads = -1 is out of range; allowed: 0 <= threads"):
+        validate({"run": {"threads": -1}})
+    with pytest.raises(ConfigError, match=r"run\.engine = 'gpu' is not allowed"):
+        validate({"run": {"engine": "gpu"}})
+
+
+def test_too_few_grains_refused_by_the_command_before_any_compute(tmp_path):
+    app = typer.Typer()
+    app.command()(shear_command)
+    r = CliRunner().invoke(app, ["models/granular_shear_talk.toml", "--out", str(tmp_path / "bad"),
+                                 "--set", "grains.n=50"])
+    assert r.exit_code == 2 and "grains.n = 50" in r.output and "n >= 88" in r.output
+    assert not (tmp_path / "bad").exists()
+
+
+def test_talk_cell_model_file():
+    """models/granular_shear_talk.toml: >= 2,000 grains of power-law sizes 0.2-2.0 on all cores; its
+    sampled sizes follow n(D) ∝ D^-3 (number-mean diameter 4/11)."""
+    from frictionfem.granular.shear.config import mean_diameter
+    cfg = load_config("models/granular_shear_talk.toml")
+    g = cfg.grains
+    assert g.n >= 2000 and g.distribution == "power_law" and (g.d_min, g.d_max, g.exponent) == (0.2, 2.0, 3.0)
+    assert cfg.run.engine == "parallel" and cfg.run.threads == 0
+    d = S.sample_diameters(200000, "power_law", 0.2, 2.0, 1.0, 3.0, np.random.default_rng(4))
+    assert d.min() >= 0.2 and d.max() <= 2.0
+    assert mean_diameter("power_law", 1.0, 0.2, 2.0, 3.0) == pytest.approx(4.0 / 11.0, rel=1e-12)
+    assert d.mean() == pytest.approx(4.0 / 11.0, rel=5e-3)
+    for a in (1.0, 2.0, 0.0):          # the logarithmic cases and the uniform one of the power law
+        big = S.sample_diameters(200000, "power_law", 0.2, 2.0, 1.0, a, np.random.default_rng(5))
+        assert big.mean() == pytest.approx(mean_diameter("power_law", 1.0, 0.2, 2.0, a), rel=5e-3)
+
+
+def test_benchmark_reports_both_engines_and_identical_states():
+    out = S.benchmark(150, 50, 1, verbose=False, pack_steps=400, threads=(1, 2))
+    assert out["identical_states"]
+    assert [c["engine"] for c in out["cases"]][0] == "serial" and len(out["loadavg_before"]) == 3
+    assert all(c["particle_steps_per_s"] > 0 for c in out["cases"])
+
+
+@pytest.mark.slow
+def test_talk_cell_packs_and_shears(tmp_path):
+    """The talk's cell (2,000 grains, d = 0.2-2) through the command, briefly: it packs under the load
+    without blowing up (the deepest overlap, a d = 0.2 grain under big ones, is 18 % of its diameter)."""
+    from frictionfem.granular.shear.run import run_shear
+    cfg = load_config("models/granular_shear_talk.toml", ["run.t_pack=300", "run.t_shear=200", "run.t_transient=50",
+                                                          "output.plots=false"])
+    s = run_shear(cfg, tmp_path / "talk")
+    assert s["n_free"] == 2000 and s["max_overlap_over_diameter"] < 0.3      # 0.18: d = 0.2 under big grains
+    assert s["contacts_per_grain"] > 1.0

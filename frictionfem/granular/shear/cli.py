@@ -25,7 +25,8 @@ def _report(s, quiet):
            f"(relative difference {mb['relative_difference']:.2e})")
     if not quiet:
         yield (f"{s['n_free']} grains, {s['steps']} steps of dt = {s['dt']:.4g}: {s['shear_wall_s']:.1f} s, "
-               f"{s['particle_steps_per_s']:.3e} particle-steps/s")
+               f"{s['particle_steps_per_s']:.3e} particle-steps/s ({s.get('engine', 'serial')} engine, "
+               f"{s.get('threads', 1)} thread{'s' if s.get('threads', 1) != 1 else ''})")
 
 
 shear_command = model_command(

@@ -9,7 +9,7 @@ is computed)::
     [cell]     Lx, wall_diameter, wall_jitter, fill_fraction, gravity
     [contact]  normal, k_n, e_n, damping, tangential, mu, ks_over_kn, gamma_s, cap_spring, no_attraction
     [plate]    W, k, v, mass, preload
-    [run]      t_pack, t_shear, t_transient, steps_per_tc, sample_dt, skin
+    [run]      t_pack, t_shear, t_transient, steps_per_tc, sample_dt, skin, engine, threads
     [events]   threshold, n_bins, cutoff, cutoff_factor, min_tail
     [output]   dir, plots, series
 
@@ -21,11 +21,13 @@ talk's values onto them).
 
 from __future__ import annotations
 
+import math
+
 from ...schema import B, ConfigError, F, I, Key, S, Schema, SchemaConfig, compare
 from . import model as _sh
 
 __all__ = ["ConfigError", "ShearConfig", "SCHEMA", "validate", "load_config", "apply_overrides", "describe",
-           "laws_from_config"]
+           "laws_from_config", "mean_diameter", "grains_per_layer"]
 
 class ShearConfig(SchemaConfig):
     """A validated shear configuration: ``cfg.plate.k`` etc.; ``cfg.to_toml()``."""
@@ -34,7 +36,8 @@ class ShearConfig(SchemaConfig):
 KEYS: dict[str, dict[str, Key]] = {
     "meta": {"name": S("", "short name of the run"), "description": S("", "free text")},
     "grains": {
-        "n": I(220, "number of free grains", 1, 10 ** 6),
+        "n": I(220, "number of free grains; at least one layer across the cell, ceil(cell.Lx / mean diameter of the "
+               "distribution)", 1, 10 ** 6),
         "distribution": S("power_law", "size distribution: monodisperse (all d), uniform on [d_min, d_max], "
                           "power_law n(D) ∝ D^-exponent on [d_min, d_max]", ("monodisperse", "uniform", "power_law")),
         "d": F(1.0, "diameter of the monodisperse grains", 0.0, 1e6, lo_open=True),
@@ -93,6 +96,13 @@ KEYS: dict[str, dict[str, Key]] = {
                        lo_open=True),
         "skin": F(0.1, "Verlet-list skin (neighbour list rebuilt after a displacement of skin/2)", 0.0, 100.0,
                   lo_open=True),
+        "engine": S("parallel", "step engine: parallel (numba prange over pairs and grains on run.threads "
+                    "threads, race-free; the same bits as serial on any thread count) or serial (the reference "
+                    "loop)", _sh.ENGINES[::-1]),
+        "threads": I(1, "threads of the parallel engine (0: numba's count, NUMBA_NUM_THREADS: the cores, or "
+                     "cores/jobs in a joblib worker; more than that count runs that count). 1 by default: every "
+                     "step synchronises the threads twice, which pays on an idle multi-core machine and costs a "
+                     "lot on an oversubscribed one", 0, 4096),
     },
     "events": {
         "threshold": F(1e-4, "noise threshold of the slip-event detection, in units of W", 0.0, 1.0,
@@ -110,13 +120,47 @@ KEYS: dict[str, dict[str, Key]] = {
 }
 
 
+def mean_diameter(distribution: str, d: float, d_min: float, d_max: float, exponent: float) -> float:
+    """The number-mean diameter of a size distribution (that of :func:`frictionfem.granular.shear.model.
+    sample_diameters`): d, (d_min + d_max)/2, or ∫D·D^-a dD / ∫D^-a dD on [d_min, d_max] (a = exponent)."""
+    if distribution == "monodisperse":
+        return float(d)
+    if distribution == "uniform":
+        return 0.5 * (d_min + d_max)
+    a = exponent
+
+    def moment(q):                      # ∫ D^(q - a) dD on [d_min, d_max]
+        e = q - a + 1.0
+        if abs(e) < 1e-12:
+            return math.log(d_max / d_min)
+        return (d_max ** e - d_min ** e) / e
+
+    return moment(1.0) / moment(0.0)
+
+
+def grains_per_layer(cfg_or_sections) -> tuple[int, float]:
+    """(n, d̄): the fewest free grains that fill one layer across the cell, n = ceil(Lx / d̄) with d̄ the
+    mean diameter of the configured distribution (disks side by side along the periodic length)."""
+    g, c = (cfg_or_sections["grains"], cfg_or_sections["cell"]) if isinstance(cfg_or_sections, dict) else \
+        (cfg_or_sections.grains.to_dict(), cfg_or_sections.cell.to_dict())
+    dbar = mean_diameter(g["distribution"], g["d"], g["d_min"], g["d_max"], g["exponent"])
+    return int(math.ceil(c["Lx"] / dbar - 1e-9)), dbar
+
+
 def _checks(out: dict[str, dict]) -> list[str]:
     """Checks between keys."""
     problems = []
     g, c = out["grains"], out["cell"]
-    if g["distribution"] != "monodisperse" and not g["d_max"] > g["d_min"]:
+    sizes_ok = g["distribution"] == "monodisperse" or g["d_max"] > g["d_min"]
+    if not sizes_ok:
         problems.append(f"grains.d_max = {g['d_max']!r} is out of range; allowed: d_max > grains.d_min "
                         f"({g['d_min']!r}) for a {g['distribution']} distribution")
+    else:
+        n_layer, dbar = grains_per_layer(out)
+        if g["n"] < n_layer:
+            problems.append(f"grains.n = {g['n']!r} is out of range; allowed: n >= {n_layer}, the grains of one "
+                            f"layer across the cell: ceil(cell.Lx / mean diameter) = ceil({c['Lx']:g} / "
+                            f"{dbar:.4g}), the mean of the {g['distribution']} distribution")
     dmax = g["d"] if g["distribution"] == "monodisperse" else g["d_max"]
     if c["Lx"] < 3 * max(dmax, c["wall_diameter"]):
         problems.append(f"cell.Lx = {c['Lx']!r} is out of range; allowed: Lx >= 3 * max(largest diameter, "

@@ -21,8 +21,9 @@ dζ = v_s(t + Δt/2)·Δt with the half-step velocities (the exact displacement 
 neighbour list (cutoff R_i + R_j + skin) built from a cell list and rebuilt when any grain has moved
 more than skin/2; the contact histories are carried across rebuilds.  Glued wall grains never
 rotate; the plate grains move with the plate (x and y; no rotation: the plate is periodic).  Serial
-loops: the result is bit-for-bit the same for the same input on one platform, whatever the chunking
-of the run.
+loops (:func:`advance`, the reference engine): the result is bit-for-bit the same for the same input on
+one platform, whatever the chunking of the run.  :mod:`.parallel` runs the same step on several threads
+with the same bits (``Simulation(..., engine="parallel", threads=n)``).
 
 Particle order: free grains [0, n_free), bottom-wall grains [n_free, n_free + n_bottom), plate grains
 after them.
@@ -46,7 +47,7 @@ from ...numba_cache import drop_stale_cache
 
 drop_stale_cache(__file__, str(Path(__file__).parents[1] / "forces.py"))
 
-__all__ = ["NORMAL_LAWS", "TANGENTIAL_LAWS", "REC_FIELDS", "Laws", "Cell", "Simulation", "make_laws",
+__all__ = ["ENGINES", "NORMAL_LAWS", "TANGENTIAL_LAWS", "REC_FIELDS", "Laws", "Cell", "Simulation", "make_laws",
            "contact_time", "min_contact_time", "sample_diameters", "build_cell", "pack_cell", "benchmark",
            "build_neighbours", "advance"]
 
@@ -54,6 +55,9 @@ __all__ = ["NORMAL_LAWS", "TANGENTIAL_LAWS", "REC_FIELDS", "Laws", "Cell", "Simu
 NORMAL_LAWS = ("linear", "kuwabara_kono")
 #: tangential laws the engine supports (names of :data:`forces.TANGENTIAL_LAWS`)
 TANGENTIAL_LAWS = ("cundall_strack", "coulomb_viscous", "walton_braun", "none")
+#: step engines: the serial reference loop (:func:`advance`) and the parallel one
+#: (:func:`frictionfem.granular.shear.parallel.advance_parallel`, the same bits on any number of threads)
+ENGINES = ("serial", "parallel")
 #: columns of the sampled record
 REC_FIELDS = ("t", "drive", "X", "Y", "VX", "F_spring", "F_spring_mean", "F_bottom_x_mean", "F_bottom_y_mean",
               "F_plate_y_mean", "kinetic", "n_contacts", "max_overlap")
@@ -148,12 +152,10 @@ def _scan_row(i, x, y, r, n_free, n_wall_end, Lx, skin, head, nxt, cxs, cys, ncx
 
 
 @njit(cache=True)
-def build_neighbours(x, y, r, n_free, n_bottom, Lx, skin, start_old, nbr_old, hist_old):
-    """Verlet list (CSR: row i holds the partners j > i, ascending, with |r_ij| < R_i + R_j + skin; no
-    pairs of two grains of the same wall) from a cell list; the history rows of pairs already in the
-    old list are carried over, new pairs start at zero.  Returns (start, nbr, hist)."""
+def _cell_grid(x, y, r, Lx, skin):
+    """The cell list of :func:`build_neighbours`: cells of side >= 2 R_max + skin, each listing its grains
+    ascending (linked list head/nxt).  Returns (head, nxt, cxs, cys, ncx, ncy, offs)."""
     N = x.size
-    n_wall_end = n_free + n_bottom
     rmax = 0.0
     ymin = y[0]
     ymax = y[0]
@@ -178,6 +180,41 @@ def build_neighbours(x, y, r, n_free, n_bottom, Lx, skin, start_old, nbr_old, hi
         nxt[i] = head[k]
         head[k] = i
     offs = np.array([-1, 0, 1]) if ncx >= 3 else (np.array([0]) if ncx == 1 else np.array([0, 1]))
+    return head, nxt, cxs, cys, ncx, ncy, offs
+
+
+@njit(cache=True)
+def _sort_merge_row(i, start, nbr, hist, start_old, nbr_old, hist_old):
+    """Sort row i of a new Verlet list ascending (insertion sort: rows are short) and carry the history
+    rows of the pairs that were in the old list."""
+    a = start[i]
+    b = start[i + 1]
+    for p in range(a + 1, b):
+        v = nbr[p]
+        q = p - 1
+        while q >= a and nbr[q] > v:
+            nbr[q + 1] = nbr[q]
+            q -= 1
+        nbr[q + 1] = v
+    if i + 1 < start_old.size:                   # merge with the old row: carry the histories
+        q = start_old[i]
+        qe = start_old[i + 1]
+        for p in range(a, b):
+            while q < qe and nbr_old[q] < nbr[p]:
+                q += 1
+            if q < qe and nbr_old[q] == nbr[p]:
+                for h in range(N_HISTORY):
+                    hist[p, h] = hist_old[q, h]
+
+
+@njit(cache=True)
+def build_neighbours(x, y, r, n_free, n_bottom, Lx, skin, start_old, nbr_old, hist_old):
+    """Verlet list (CSR: row i holds the partners j > i, ascending, with |r_ij| < R_i + R_j + skin; no
+    pairs of two grains of the same wall) from a cell list; the history rows of pairs already in the
+    old list are carried over, new pairs start at zero.  Returns (start, nbr, hist)."""
+    N = x.size
+    n_wall_end = n_free + n_bottom
+    head, nxt, cxs, cys, ncx, ncy, offs = _cell_grid(x, y, r, Lx, skin)
     count = np.zeros(N, np.int64)
     dummy = np.zeros(0, np.int64)
     for i in range(N):
@@ -192,24 +229,7 @@ def build_neighbours(x, y, r, n_free, n_bottom, Lx, skin, start_old, nbr_old, hi
                   True)
     hist = np.zeros((start[N], N_HISTORY))
     for i in range(N):
-        a = start[i]
-        b = start[i + 1]
-        for p in range(a + 1, b):                    # insertion sort of the (short) row
-            v = nbr[p]
-            q = p - 1
-            while q >= a and nbr[q] > v:
-                nbr[q + 1] = nbr[q]
-                q -= 1
-            nbr[q + 1] = v
-        if i + 1 < start_old.size:                   # merge with the old row: carry the histories
-            q = start_old[i]
-            qe = start_old[i + 1]
-            for p in range(a, b):
-                while q < qe and nbr_old[q] < nbr[p]:
-                    q += 1
-                if q < qe and nbr_old[q] == nbr[p]:
-                    for h in range(N_HISTORY):
-                        hist[p, h] = hist_old[q, h]
+        _sort_merge_row(i, start, nbr, hist, start_old, nbr_old, hist_old)
     return start, nbr, hist
 
 
@@ -651,9 +671,16 @@ class Simulation:
     ``dt``: the step; ``skin``: Verlet-list skin.  Deterministic: the same inputs give the same bits.
     """
 
-    def __init__(self, cell: Cell, laws: Laws, dt: float, skin: float = 0.1):
+    def __init__(self, cell: Cell, laws: Laws, dt: float, skin: float = 0.1, engine: str = "serial",
+                 threads: int = 0):
         if not (dt > 0 and math.isfinite(dt)):
             raise ValueError(f"dt must be > 0, got {dt!r}")
+        if engine not in ENGINES:
+            raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
+        if int(threads) < 0:
+            raise ValueError(f"threads must be >= 0 (0: numba's default), got {threads!r}")
+        self.engine = engine
+        self.threads = int(threads)
         self.cell = cell
         self.laws = laws
         self.dt = float(dt)
@@ -701,6 +728,33 @@ class Simulation:
         c.plate[5] = (fy[s:].sum() - self.pp[1]) / self.pp[0]
 
     @property
+    def n_threads(self) -> int:
+        """Threads of the parallel engine: ``threads``, or numba's count (NUMBA_NUM_THREADS: the cores, or
+        what a joblib worker is given) when 0; at most numba's count.  1 for the serial engine."""
+        if self.engine != "parallel":
+            return 1
+        import numba
+        nmax = numba.config.NUMBA_NUM_THREADS
+        return min(self.threads, nmax) if self.threads else nmax
+
+    def clone(self, engine: str | None = None, threads: int | None = None) -> "Simulation":
+        """A deep copy of the simulation (cell, neighbour list, histories, accelerations, drive), optionally
+        with another engine or thread count: continuing both gives the same bits."""
+        import copy
+        new = copy.copy(self)
+        new.cell = self.cell.copy()
+        for name in ("inv_m", "inv_I", "ax", "ay", "aw", "counters", "acc", "npar", "gcoef", "xref", "yref",
+                     "start", "nbr", "hist", "pp"):
+            setattr(new, name, getattr(self, name).copy())
+        if engine is not None:
+            if engine not in ENGINES:
+                raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
+            new.engine = engine
+        if threads is not None:
+            new.threads = int(threads)
+        return new
+
+    @property
     def time(self) -> float:
         """Simulated time: steps taken times Δt (simulation units)."""
         return self.step * self.dt
@@ -732,17 +786,35 @@ class Simulation:
         self.acc[:] = 0.0                  # window means: over the steps of this call since the last sample
         c = self.cell
         done = 0
-        while done < nsteps:
-            n = min(chunk, nsteps - done)
-            self.start, self.nbr, self.hist = advance(
-                n, self.step, self.dt, sample_every, c.x, c.y, c.vx, c.vy, c.w, self.ax, self.ay, self.aw, c.r,
-                self.inv_m, self.inv_I, c.bx, c.by, c.n_free, c.n_bottom, c.plate, self.pp, self.xref, self.yref,
-                self.start, self.nbr, self.hist, self.ncode, self.npar, self.gcoef, self.tcode, self.tpar, self.skin,
-                c.Lx, c.gravity, rec, self.acc, self.counters)
-            self.step += n
-            done += n
-            if progress is not None:
-                progress.update(n)
+        step_fn = advance
+        extra = ()
+        threads0 = None
+        if self.engine == "parallel":
+            import numba
+            from .parallel import advance_parallel
+            threads0 = numba.get_num_threads()
+            nt = self.n_threads
+            numba.set_num_threads(nt)
+            extra = (nt,)
+
+            def step_fn(*a):
+                return advance_parallel(*extra, *a)
+        try:
+            while done < nsteps:
+                n = min(chunk, nsteps - done)
+                self.start, self.nbr, self.hist = step_fn(
+                    n, self.step, self.dt, sample_every, c.x, c.y, c.vx, c.vy, c.w, self.ax, self.ay, self.aw, c.r,
+                    self.inv_m, self.inv_I, c.bx, c.by, c.n_free, c.n_bottom, c.plate, self.pp, self.xref, self.yref,
+                    self.start, self.nbr, self.hist, self.ncode, self.npar, self.gcoef, self.tcode, self.tpar,
+                    self.skin, c.Lx, c.gravity, rec, self.acc, self.counters)
+                self.step += n
+                done += n
+                if progress is not None:
+                    progress.update(n)
+        finally:
+            if threads0 is not None:
+                import numba
+                numba.set_num_threads(threads0)
         rec = rec[:self.counters[0]]
         return {name: rec[:, i].copy() for i, name in enumerate(REC_FIELDS)}
 
@@ -798,37 +870,74 @@ def pack_cell(sim: Simulation, t_settle: float, sample_every: int = 200, progres
 
 
 def benchmark(n_free: int = 2000, steps: int = 2000, repeats: int = 3, seed: int = 1, Lx: float | None = None,
-              verbose: bool = True, pack_steps: int = 20000) -> dict:
-    """Particle-steps per second of the compiled step at ``n_free`` disks (best of ``repeats``; the machine is
-    shared, so the best is the least disturbed).  A power-law packing (d = 0.5–2, exponent 3, a layer about
-    as high as wide) compacted for ``pack_steps`` steps under the pressure W/Lx = 0.01 k_n, then sheared
-    (k = 0.05, v = 1e-3); Δt = t_c/20.  Counts the free disks only (walls excluded); reports the contacts per
-    grain of the timed steps."""
+              verbose: bool = True, pack_steps: int = 20000, threads=(1, 2), d_min: float = 0.5) -> dict:
+    """Particle-steps per second of the compiled step at ``n_free`` disks: the serial engine and the parallel
+    one on each thread count of ``threads``, run in the same process from the same packed state (best of
+    ``repeats``, the cases interleaved: the machine is shared, so the best is the least disturbed).
+
+    A power-law packing (d = ``d_min``–2, exponent 3, a layer about as high as wide) compacted for
+    ``pack_steps`` steps under the pressure W/Lx = 0.01 k_n, then sheared (k = 0.05, v = 1e-3); Δt = t_c/20.
+    Counts the free disks only (walls excluded); reports the contacts per grain of the timed steps, the
+    load average (``os.getloadavg``) before and after, and whether every case ended in the same state, bit
+    for bit (it must: the engines are the same arithmetic).
+    """
+    import os
+    import numba
+    load0 = os.getloadavg()
     rng = np.random.default_rng(seed)
-    d = sample_diameters(n_free, "power_law", 0.5, 2.0, 1.0, 3.0, rng)
+    d = sample_diameters(n_free, "power_law", d_min, 2.0, 1.0, 3.0, rng)
     if Lx is None:
         Lx = float(round(math.sqrt(np.sum(d ** 2) * 2.0)))
     cell = build_cell(n_free, Lx, d, 1.0, 0.2, rng, fill_fraction=0.7, plate_mass=50.0, W=0.01 * Lx, k=0.05,
                       v=1e-3)
     laws = make_laws(k_n=1.0, e_n=0.5, mu=0.5)
     dt = min_contact_time(cell, laws) / 20
-    sim = Simulation(cell, laws, dt, skin=0.1)
+    nmax = numba.config.NUMBA_NUM_THREADS
+    threads = [t for t in threads if t <= nmax]
+    sim = Simulation(cell, laws, dt, skin=0.1, engine="parallel", threads=1)
     pack_cell(sim, pack_steps * dt)
     sim.set_drive(v=1e-3, force=0.3 * cell.W)
-    sim.run(200, 100)                      # warm up (compiled already by the packing)
-    best = math.inf
+    sim.run(200, 100)
+    cases = [("serial", 1)] + [("parallel", t) for t in threads]
+    for eng, t in cases:                               # compile / load the cache, touch the code
+        sim.clone(eng, t).run(20, 20)
+    best = {c: math.inf for c in cases}
     contacts = []
+    rebuilds = {}
+    finals = {}
     for _ in range(repeats):
-        c0 = int(sim.counters[2])
-        t0 = time.perf_counter()
-        sim.run(steps, steps)
-        best = min(best, time.perf_counter() - t0)
-        contacts.append((int(sim.counters[2]) - c0) / steps / n_free)
-    rate = n_free * steps / best
-    out = {"n_free": n_free, "n_total": cell.N, "steps": steps, "repeats": repeats, "best_s": best,
-           "particle_steps_per_s": rate, "contacts_per_grain": float(np.mean(contacts)), "Lx": Lx,
-           "pack_steps": sim.step - steps * repeats - 200}
+        for c in cases:
+            s = sim.clone(*c)
+            c0 = int(s.counters[2])
+            r0 = s.n_rebuilds
+            t0 = time.perf_counter()
+            s.run(steps, steps)
+            best[c] = min(best[c], time.perf_counter() - t0)
+            contacts.append((int(s.counters[2]) - c0) / steps / n_free)
+            rebuilds[c] = s.n_rebuilds - r0
+            finals[c] = (s.cell.x.copy(), s.cell.vx.copy(), s.cell.w.copy(), s.cell.plate.copy())
+    ref = finals[cases[0]]
+    same = all(all(np.array_equal(a, b) for a, b in zip(ref, f)) for f in finals.values())
+    rate = {c: n_free * steps / best[c] for c in cases}
+    serial = rate[cases[0]]
+    rows = [{"engine": e, "threads": t, "best_s": best[(e, t)], "particle_steps_per_s": rate[(e, t)],
+             "ratio_to_serial": rate[(e, t)] / serial} for e, t in cases]
+    load1 = os.getloadavg()
+    top = max(rows, key=lambda rw: rw["particle_steps_per_s"])
+    out = {"n_free": n_free, "n_total": cell.N, "steps": steps, "repeats": repeats, "d_min": d_min,
+           "best_s": top["best_s"], "particle_steps_per_s": top["particle_steps_per_s"], "cases": rows,
+           "serial_particle_steps_per_s": serial, "identical_states": bool(same),
+           "contacts_per_grain": float(np.mean(contacts)), "Lx": Lx, "rebuilds_per_run": rebuilds[cases[0]],
+           "pack_steps": sim.step - 200, "loadavg_before": list(load0), "loadavg_after": list(load1),
+           "cores": os.cpu_count()}
     if verbose:
-        print(f"{n_free} free disks ({cell.N} with walls, {out['contacts_per_grain']:.2f} contacts per grain), "
-              f"{steps} steps, best of {repeats}: {best:.3f} s -> {rate:.3e} particle-steps/s")
+        print(f"{n_free} free disks, d = {d_min:g}-2 ({cell.N} with walls, {out['contacts_per_grain']:.2f} contacts "
+              f"per grain, {rebuilds[cases[0]]} list rebuilds), {steps} steps, best of {repeats}; "
+              f"load average {load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f} on {os.cpu_count()} cores")
+        for rw in rows:
+            print(f"  {rw['engine']:8s} {rw['threads']} thread{'s' if rw['threads'] > 1 else ' '}: "
+                  f"{rw['best_s']:.3f} s -> {rw['particle_steps_per_s']:.3e} particle-steps/s "
+                  f"({rw['ratio_to_serial']:.2f} x serial)")
+        print(f"  same final state in every case, bit for bit: {same}; load average after "
+              f"{load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f}")
     return out

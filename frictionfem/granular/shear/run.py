@@ -42,7 +42,8 @@ def simulate(cfg, progress: bool = False, desc: str = "shear") -> dict:
     """Build, compact and shear the cell of a validated configuration.
 
     Returns {"pack": record, "shear": record (time from the start of shear), "dt", "steps", "wall_s",
-    "particle_steps_per_s", "n_rebuilds", "cell"}.
+    "particle_steps_per_s", "n_rebuilds", "cell", "engine", "threads"} (run.engine on run.threads threads:
+    the same bits whichever).
     """
     from . import model as sh
     from .config import laws_from_config
@@ -50,7 +51,7 @@ def simulate(cfg, progress: bool = False, desc: str = "shear") -> dict:
     laws = laws_from_config(cfg)
     r = cfg.run
     dt = sh.min_contact_time(cell, laws, HERTZ_V_REF) / r.steps_per_tc
-    sim = sh.Simulation(cell, laws, dt, r.skin)
+    sim = sh.Simulation(cell, laws, dt, r.skin, engine=r.engine, threads=r.threads)
     every = max(1, int(round(r.sample_dt / dt)))
     n_pack = int(math.ceil(r.t_pack / dt))
     n_shear = int(math.ceil(r.t_shear / dt))
@@ -74,7 +75,8 @@ def simulate(cfg, progress: bool = False, desc: str = "shear") -> dict:
     return {"pack": pack, "shear": rec, "dt": dt, "steps": sim.step - step0, "pack_steps": step0,
             "wall_s": t2 - t1, "pack_wall_s": t1 - t0,
             "particle_steps_per_s": cell.n_free * (sim.step - step0) / max(t2 - t1, 1e-12),
-            "n_rebuilds": sim.n_rebuilds, "cell": cell, "t_start": t_start}
+            "n_rebuilds": sim.n_rebuilds, "cell": cell, "t_start": t_start, "engine": sim.engine,
+            "threads": sim.n_threads}
 
 
 def min_rest(cfg, plate_mass: float) -> float:
@@ -155,6 +157,7 @@ def summarise(cfg, res: dict, an: dict) -> dict:
             "W": cfg.plate.W, "k": cfg.plate.k, "v": cfg.plate.v, "dt": res["dt"], "steps": res["steps"],
             "pack_steps": res["pack_steps"], "shear_wall_s": res["wall_s"], "pack_wall_s": res["pack_wall_s"],
             "particle_steps_per_s": res["particle_steps_per_s"], "n_rebuilds": res["n_rebuilds"],
+            "engine": res.get("engine", "serial"), "threads": res.get("threads", 1),
             "analysis_window": an["window"], "n_events": int(an["events"]["dF"].size),
             "threshold": an["events"]["threshold"],
             "n_events_from_stick": int(np.sum(an["events"]["from_stick"])),
