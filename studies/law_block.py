@@ -63,11 +63,26 @@ def run_grid(sweep, out: Path, jobs: int) -> list[dict]:
     return read_results(res.results_csv if hasattr(res, "results_csv") else out / "results.csv")
 
 
-def fits(rows, y: str = "mu_M_steady") -> dict:
+def add_ell_c_1d(rows) -> None:
+    """Add ``ell_c_1d``: the 1D sheet's linear-theory ell_c (after-slip state) at each row's L and P_ext,
+    a front length that depends on the parameters only (``--ell ell_c_1d``)."""
+    from frictionfem.oned import theory
+    from frictionfem.oned.config import load_config
+    for r in rows:
+        try:
+            L, P = float(r["L"]), float(r["P_ext"])
+            cfg = load_config(ONED_MODEL, [f"geometry.L={L!r}", f"loading.P_ext={P!r}"])
+            pr = dict(theory.params_from_config(cfg), initial_stress="kinetic")
+            r["ell_c_1d"] = float(theory.ell_c(P, L, pr))
+        except Exception:  # noqa: BLE001 - a row the theory cannot take keeps NaN (outside every range)
+            r["ell_c_1d"] = math.nan
+
+
+def fits(rows, y: str = "mu_M_steady", ell: str = "auto") -> dict:
     """Per-L fits and one global fit of y - mu_K = C F_N^a in the short-front regime."""
     from frictionfem.fit import fit_rows
     ok = [r for r in rows if r.get("status") == "ok"]
-    per_L = fit_rows(ok, x="F_N", y=y, by="geometry.L", y0="mu_K", ell="auto", n_boot=2000, seed=0)
+    per_L = fit_rows(ok, x="F_N", y=y, by="geometry.L", y0="mu_K", ell=ell, n_boot=2000, seed=0)
     col = per_L.get("ell")
     if not isinstance(col, str):
         # chosen per group: the global fit takes the column most groups used
@@ -245,6 +260,9 @@ def main(argv=None):
     ap.add_argument("--results", type=Path, default=None, help="analyse an existing results.csv instead of running")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--no-oned", action="store_true", help="leave out the 1D sheet on the figure")
+    ap.add_argument("--ell", default="auto",
+                    help="front-length column of the range rule ell < L/2: auto (as frictionfem fit), ell_c, "
+                         "ell_c_two_line, ell_c_1d (the 1D linear theory's ell_c at the block's L, P_ext) or none")
     a = ap.parse_args(argv)
     a.out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
@@ -262,7 +280,10 @@ def main(argv=None):
     print(f"{len(done)} of {len(rows)} points finished ({t_grid:.0f} s)")
     if len(done) < 3:
         raise SystemExit("law_block: fewer than 3 finished points: nothing to fit yet (rerun to resume the sweep)")
-    f_st, f_first = fits(rows, "mu_M_steady"), fits(rows, "mu_M_first")
+    add_ell_c_1d(rows)
+    if a.ell not in ("auto", "none") and a.ell not in rows[0]:
+        raise SystemExit(f"--ell {a.ell!r}: no such column; allowed: auto, none, ell_c, ell_c_two_line, ell_c_1d")
+    f_st, f_first = fits(rows, "mu_M_steady", a.ell), fits(rows, "mu_M_first", a.ell)
     _print_fit(f_st)
     _print_fit(f_first)
     col = _front_col(f_st)
