@@ -878,8 +878,10 @@ def benchmark(n_free: int = 2000, steps: int = 2000, repeats: int = 3, seed: int
     A power-law packing (d = ``d_min``–2, exponent 3, a layer about as high as wide) compacted for
     ``pack_steps`` steps under the pressure W/Lx = 0.01 k_n, then sheared (k = 0.05, v = 1e-3); Δt = t_c/20.
     Counts the free disks only (walls excluded); reports the contacts per grain of the timed steps, the
-    load average (``os.getloadavg``) before and after, and whether every case ended in the same state, bit
-    for bit (it must: the engines are the same arithmetic).
+    process CPU time of each best run (one thread: what the wall time would be on an idle core; more:
+    the threads' sum, spinning included), the load average (``os.getloadavg``) before and after, and
+    whether every case ended in the same state, bit for bit (it must: the engines are the same
+    arithmetic).
     """
     import os
     import numba
@@ -902,6 +904,7 @@ def benchmark(n_free: int = 2000, steps: int = 2000, repeats: int = 3, seed: int
     for eng, t in cases:                               # compile / load the cache, touch the code
         sim.clone(eng, t).run(20, 20)
     best = {c: math.inf for c in cases}
+    cpu = {c: math.inf for c in cases}
     contacts = []
     rebuilds = {}
     finals = {}
@@ -911,8 +914,11 @@ def benchmark(n_free: int = 2000, steps: int = 2000, repeats: int = 3, seed: int
             c0 = int(s.counters[2])
             r0 = s.n_rebuilds
             t0 = time.perf_counter()
+            p0 = time.process_time()
             s.run(steps, steps)
-            best[c] = min(best[c], time.perf_counter() - t0)
+            if time.perf_counter() - t0 < best[c]:
+                best[c] = time.perf_counter() - t0
+                cpu[c] = time.process_time() - p0
             contacts.append((int(s.counters[2]) - c0) / steps / n_free)
             rebuilds[c] = s.n_rebuilds - r0
             finals[c] = (s.cell.x.copy(), s.cell.vx.copy(), s.cell.w.copy(), s.cell.plate.copy())
@@ -921,7 +927,7 @@ def benchmark(n_free: int = 2000, steps: int = 2000, repeats: int = 3, seed: int
     rate = {c: n_free * steps / best[c] for c in cases}
     serial = rate[cases[0]]
     rows = [{"engine": e, "threads": t, "best_s": best[(e, t)], "particle_steps_per_s": rate[(e, t)],
-             "ratio_to_serial": rate[(e, t)] / serial} for e, t in cases]
+             "ratio_to_serial": rate[(e, t)] / serial, "cpu_s": cpu[(e, t)]} for e, t in cases]
     load1 = os.getloadavg()
     top = max(rows, key=lambda rw: rw["particle_steps_per_s"])
     out = {"n_free": n_free, "n_total": cell.N, "steps": steps, "repeats": repeats, "d_min": d_min,
@@ -937,7 +943,7 @@ def benchmark(n_free: int = 2000, steps: int = 2000, repeats: int = 3, seed: int
         for rw in rows:
             print(f"  {rw['engine']:8s} {rw['threads']} thread{'s' if rw['threads'] > 1 else ' '}: "
                   f"{rw['best_s']:.3f} s -> {rw['particle_steps_per_s']:.3e} particle-steps/s "
-                  f"({rw['ratio_to_serial']:.2f} x serial)")
+                  f"({rw['ratio_to_serial']:.2f} x serial; process CPU time {rw['cpu_s']:.3f} s)")
         print(f"  same final state in every case, bit for bit: {same}; load average after "
               f"{load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f}")
     return out

@@ -6,7 +6,8 @@ How it stays race-free and bit-for-bit equal to the serial engine:
 
 * **pair pass** (parallel over chunks of rows of the half Verlet list, each pair (i, j > i) once): every
   pair writes only its own slots — its history row, its contact force (``pcfx``, ``pcfy``) and tangential
-  force ``pfs``, and an on/off flag.  The arithmetic of a pair is the serial loop's, operation for
+  force ``pfs`` (zeros for a pair not in contact: the sums below start at +0.0, never reach −0.0, and
+  adding +0.0 changes no bit), and an on/off flag.  The arithmetic of a pair is the serial loop's, operation for
   operation (the per-pair law parameters are computed once per list rebuild with the same expression).
 * **gather pass** (parallel over chunks of grains): each grain sums the forces of its pairs itself — first
   the pairs in which it is the partner j (a reverse index, ascending in i), then its own row — which is
@@ -210,9 +211,9 @@ def _pair_laws(nch, start, nbr, r, inv_m, gcoef, linear, npar, pk, pg):
 # ----------------------------------------------------------------------------- the two passes
 @njit(parallel=True, cache=True)
 def _pair_pass(cb, x, y, r, vx, vy, w, vpx, vpy, wp, start, nbr, hist, pk, pg, ncode, npar, tcode, tpar, Lx, dt,
-               pcfx, pcfy, pfs, pon, cnt, mov):
-    """Forces of every pair of the half list into its own slots (see the module doc); contacts and the
-    largest overlap per chunk into cnt, mov."""
+               pcfx, pcfy, pfs, pon, cnt, mov, want_ov):
+    """Forces of every pair of the half list into its own slots (see the module doc); contacts per chunk
+    into cnt and, if ``want_ov`` (a sample step), the largest overlap per chunk into mov."""
     nch = cb.size - 1
     fast = ncode == 0 and tcode == 4          # forces.NORMAL_LAWS[0] = linear, TANGENTIAL_LAWS[4] = cundall_strack
     noatt = npar[4] != 0.0
@@ -230,6 +231,9 @@ def _pair_pass(cb, x, y, r, vx, vy, w, vpx, vpy, wp, start, nbr, hist, pk, pg, n
                 dx, dy, d2, rs = _pair_geometry(x, y, r, i, j, Lx)
                 if d2 >= rs * rs:
                     pon[p] = 0
+                    pcfx[p] = 0.0                     # (adding +0.0 to a sum that starts at +0.0 changes no bit)
+                    pcfy[p] = 0.0
+                    pfs[p] = 0.0
                     if hist[p, 0] != 0.0 or hist[p, 1] != 0.0:
                         for h in range(N_HISTORY):
                             hist[p, h] = 0.0          # the contact opened: its history ends
@@ -237,9 +241,10 @@ def _pair_pass(cb, x, y, r, vx, vy, w, vpx, vpy, wp, start, nbr, hist, pk, pg, n
                 d, nx, ny = _unit_normal(dx, dy, d2)
                 xi = rs - d
                 nc += 1
-                ov = xi / (2.0 * min(r[i], r[j]))
-                if ov > mo:
-                    mo = ov
+                if want_ov:
+                    ov = xi / (2.0 * min(r[i], r[j]))
+                    if ov > mo:
+                        mo = ov
                 pl[0] = pk[p]
                 pl[1] = pg[p]
                 rvx = vpx[j] - vpx[i]
@@ -291,17 +296,16 @@ def _gather_pass(gb, n_free, half, dt, Lx, gravity, next_step, want_ke, x, y, vx
             sx = 0.0
             sy = 0.0
             st = 0.0
+            rk = r[k]
             for q in range(rstart[k], rstart[k + 1]):
                 p = rpair[q]
-                if pon[p] != 0:
-                    sx += pcfx[p]
-                    sy += pcfy[p]
-                    st += r[k] * pfs[p]
+                sx += pcfx[p]
+                sy += pcfy[p]
+                st += rk * pfs[p]
             for p in range(start[k], start[k + 1]):
-                if pon[p] != 0:
-                    sx -= pcfx[p]
-                    sy -= pcfy[p]
-                    st += r[k] * pfs[p]
+                sx -= pcfx[p]
+                sy -= pcfy[p]
+                st += rk * pfs[p]
             fx[k] = sx
             fy[k] = sy
             tq[k] = st
@@ -461,8 +465,9 @@ def advance_parallel(nthreads, nsteps, step0, dt, sample_every, x, y, vx, vy, w,
             gw = start + rstart
             gb = _balanced_bounds(gw, N, nch)
         # forces
+        sample = (step0 + step + 1) % sample_every == 0 and counters[0] < rec.shape[0]
         _pair_pass(cb, x, y, r, vx, vy, w, vpx, vpy, wp, start, nbr, hist, pk, pg, ncode, npar, tcode, tpar, Lx, dt,
-                   pcfx, pcfy, pfs, pon, cnt, mov)
+                   pcfx, pcfy, pfs, pon, cnt, mov, sample)
         ncontact = 0
         maxov = 0.0
         for c in range(nch):
@@ -471,7 +476,6 @@ def advance_parallel(nthreads, nsteps, step0, dt, sample_every, x, y, vx, vy, w,
                 maxov = mov[c]
         counters[2] += ncontact
         nxt = step + 1 < nsteps
-        sample = (step0 + step + 1) % sample_every == 0 and counters[0] < rec.shape[0]
         _gather_pass(gb, n_free, half, dt, Lx, gravity, nxt, sample, x, y, vx, vy, w, ax, ay, aw, vpx, vpy, wp, r, inv_m,
                      inv_I, xref, yref, skin2, start, rstart, rpair, pcfx, pcfy, pfs, pon, fx, fy, tq, kei, moved)
         fbx = 0.0
@@ -545,7 +549,7 @@ def pair_forces(nthreads, x, y, vx, vy, w, r, inv_m, n_free, n_bottom, start, nb
     mov = np.zeros(nch)
     h = hist.copy()
     _pair_pass(_balanced_bounds(start, N, nch), x, y, r, vx, vy, w, vx, vy, w, start, nbr, h, pk, pg, ncode, npar,
-               tcode, tpar, Lx, 0.0, pcfx, pcfy, pfs, pon, cnt, mov)
+               tcode, tpar, Lx, 0.0, pcfx, pcfy, pfs, pon, cnt, mov, True)
     fx = np.empty(N)
     fy = np.empty(N)
     tq = np.empty(N)
