@@ -312,7 +312,7 @@ EXPECTATIONS = tomllib.loads(EXPECT.read_text(encoding="utf-8"))
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["oned", "block"])
+@pytest.mark.parametrize("name", ["oned", "block", "block_h10"])
 def test_exponent_regression(name, tmp_path):
     """Run the small sweep recorded in tests/exponent_expectations.toml, fit, compare."""
     e = EXPECTATIONS[name]
