@@ -668,7 +668,10 @@ def build_cell(n_free: int, Lx: float, diameters: np.ndarray, wall_diameter: flo
 class Simulation:
     """A cell, its laws and its time step; :meth:`run` advances it and returns the sampled record.
 
-    ``dt``: the step; ``skin``: Verlet-list skin.  Deterministic: the same inputs give the same bits.
+    ``dt``: the step; ``skin``: Verlet-list skin; ``engine``: ``"serial"`` (:func:`advance`, the reference)
+    or ``"parallel"`` (:func:`frictionfem.granular.shear.parallel.advance_parallel` on ``threads`` numba
+    threads, 0: numba's count).  Deterministic: the same inputs give the same bits, with either engine on
+    any number of threads.
     """
 
     def __init__(self, cell: Cell, laws: Laws, dt: float, skin: float = 0.1, engine: str = "serial",

@@ -29,14 +29,16 @@ import math
 import os
 from pathlib import Path
 
-# numba's OpenMP threads spin GOMP_SPINCOUNT times (default 3e5, ~0.3 ms) at every barrier before they
-# sleep.  This step synchronises twice per step, ~100 µs apart: on an oversubscribed machine a spinning
-# thread eats the time slice its partner needs (measured here at load 9 on 2 cores: 30 ms a step, 40x
-# slower than one thread).  A short spin keeps the idle-machine case (the gaps between the parallel
-# regions are a few µs) and gives the core away otherwise.  Read when libgomp loads (the first parallel
-# call); set GOMP_SPINCOUNT or OMP_WAIT_POLICY yourself to override.
+# numba's OpenMP threads spin GOMP_SPINCOUNT times (default 3e5 pause instructions, ~0.1-1 ms) at every
+# barrier before they sleep.  This step synchronises twice per step, ~100 µs apart: on an oversubscribed
+# machine a spinning thread eats the time slice its partner needs (measured here at load 9 on 2 cores:
+# 30 ms a step, 40x slower than one thread; at load 4, 300 steps of 2,000 grains on 2 threads took 6.7 s
+# with the default, 0.74 s with 3e4, 0.10-0.15 s with 3000 and 0.05-0.08 s with 0-300, against 0.06-0.08 s
+# on one thread).  300 spins (a few µs) still bridge the gaps between the parallel regions of a step on
+# an idle machine.  Read when libgomp loads (the first parallel call); set GOMP_SPINCOUNT or
+# OMP_WAIT_POLICY yourself to override.
 if "OMP_WAIT_POLICY" not in os.environ:
-    os.environ.setdefault("GOMP_SPINCOUNT", "3000")
+    os.environ.setdefault("GOMP_SPINCOUNT", "300")
 
 import numpy as np
 from numba import njit, prange
