@@ -14,9 +14,12 @@ reference at dt_front/2: ``studies/dt_convergence.py --ensemble 8 --mesh 0.1``).
 Output in --out (besides the sweep's ``results.csv``, ``sweep.json`` and ``points/``):
 
 * ``fits.json``: per L the exponent a of mu_M_steady - mu_K = C F_N^a with a bootstrap 95 % CI, R^2 and n,
-  fitted where the first cycle's front is short, ell_c < L/2 (``frictionfem.fit.fit_rows``; the front
-  column is chosen as ``frictionfem fit`` does with no options, and named; a group where none leaves 3
-  points is fitted over all its points and says so), and one global fit over all L;
+  fitted where the front is short, ell_c < L/2 (``frictionfem.fit.fit_rows``), and one global fit over
+  all L.  By default ell_c is the 1D sheet's linear-theory ell_c at the block's L and P_ext (after-slip
+  state; column ``ell_c_1d``): it depends on the parameters only, it is the rule of the 1D study (so the
+  exponents compare), and the measured front lengths of short blocks do not separate the mu_S plateau
+  (ell_c,two-line ~ L/2 at every load at L/H = 2).  ``--ell auto`` uses the measured columns as
+  ``frictionfem fit`` does;
   the same for mu_M_first;
 * ``collapse.json``: for F_N, P_ext, L/ell_c (ell_c: the measured two-line ell_c of the first cycle) and
   F_N*L, the rms scatter of ln(mu_M_steady - mu_K) about one power law of that variable over the
@@ -24,7 +27,8 @@ Output in --out (besides the sweep's ``results.csv``, ``sweep.json`` and ``point
 * ``law_block.png``: mu_M_steady - mu_K against F_N, one colour per L with the fits drawn (filled: fitted,
   open: outside the range), and on the same axes the 1D sheet at the same L and P_ext (its numerics,
   crosses, from ``models/oned_otsuki2013.toml``; its linear theory, dashed) unless ``--no-oned``;
-* ``oned.csv``: those 1D points.
+* ``oned.csv``: those 1D points;
+* ``table.md``: the fits and the collapse ranking as Markdown tables.
 
 Everything is also printed.
 """
@@ -234,6 +238,24 @@ def plot(rows, fit: dict, oned: list[dict], path: Path) -> Path:
     return path
 
 
+def table_md(f: dict, cl: list[dict]) -> str:
+    """The fits and the collapse ranking as Markdown (``table.md``)."""
+    lines = [f"Exponent a of {f['y']} - mu_K = C F_N^a (bootstrap 95 % CI):", "",
+             "| L/H | F_N fit range | rule | a | 95 % CI | R² | n |", "|---|---|---|---|---|---|---|"]
+    for g in list(f["per_L"]["groups"]) + list(f["global"]["groups"]):
+        if g.get("status") != "ok":
+            lines.append(f"| {g['group']} | – | – | no fit | {g.get('error', '')[:60]} | | |")
+            continue
+        rg = g["range"]
+        lines.append(f"| {g['group']} | {rg['x_min_used']:.3g}–{rg['x_max_used']:.3g} | {rg.get('rule', '')} | "
+                     f"{g['a']:.3f} | [{g['a_ci'][0]:.3f}, {g['a_ci'][1]:.3f}] | {g['r2']:.3f} | {g['n']} |")
+    if cl:
+        lines += ["", "Collapse (rms of ln(mu_M_steady - mu_K) about one power law, smallest first): "
+                  + "; ".join(f"{c['variable']} {c['rms_ln_residual']:.3f} (slope {c['slope']:+.3f})" for c in cl)
+                  + f" (n = {cl[0]['n']})."]
+    return "\n".join(lines) + "\n"
+
+
 def _write_json(path: Path, obj) -> None:
     tmp = path.with_suffix(path.suffix + ".tmp")
     tmp.write_text(json.dumps(obj, indent=2, default=float), encoding="utf-8")
@@ -260,9 +282,10 @@ def main(argv=None):
     ap.add_argument("--results", type=Path, default=None, help="analyse an existing results.csv instead of running")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--no-oned", action="store_true", help="leave out the 1D sheet on the figure")
-    ap.add_argument("--ell", default="auto",
-                    help="front-length column of the range rule ell < L/2: auto (as frictionfem fit), ell_c, "
-                         "ell_c_two_line, ell_c_1d (the 1D linear theory's ell_c at the block's L, P_ext) or none")
+    ap.add_argument("--ell", default="ell_c_1d",
+                    help="front-length column of the range rule ell < L/2: ell_c_1d (default: the 1D linear theory's "
+                         "ell_c at the block's L and P_ext, the rule of studies/law_oned.py), auto (as frictionfem "
+                         "fit), ell_c, ell_c_two_line, or none")
     a = ap.parse_args(argv)
     a.out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
@@ -304,6 +327,10 @@ def main(argv=None):
     _write_json(a.out / "fits.json", {"mu_M_steady": f_st, "mu_M_first": f_first, "front_column": col})
     _write_json(a.out / "collapse.json", {"front_column": col, "ranking": cl})
     png = plot(rows, f_st, oned, a.out / "law_block.png")
+    md = table_md(f_st, cl) + "\n" + table_md(f_first, [])
+    tmp = a.out / "table.md.tmp"
+    tmp.write_text(md, encoding="utf-8")
+    tmp.replace(a.out / "table.md")
     print(f"wrote {a.out / 'fits.json'}, {a.out / 'collapse.json'}, {png} ({time.perf_counter() - t0:.0f} s)")
     return {"fits": f_st, "fits_first": f_first, "collapse": cl, "rows": rows, "oned": oned}
 

@@ -45,7 +45,7 @@ def synthetic(path: Path, a: float, variable: str, lengths=(2.0, 4.0, 8.0), nois
 
 def test_exact_power_law_of_F_N_is_recovered_per_length_and_globally(tmp_path):
     csv = synthetic(tmp_path / "results.csv", -1 / 3, "F_N")
-    out = law_block.main(["--results", str(csv), "--out", str(tmp_path), "--no-oned"])
+    out = law_block.main(["--results", str(csv), "--out", str(tmp_path), "--no-oned", "--ell", "auto"])
     groups = out["fits"]["per_L"]["groups"]
     assert len(groups) == 3
     for g in groups:
@@ -64,7 +64,7 @@ def test_exact_power_law_of_F_N_is_recovered_per_length_and_globally(tmp_path):
 
 def test_collapse_ranks_the_generating_variable_first(tmp_path):
     csv = synthetic(tmp_path / "results.csv", -0.25, "F_N*L", noise=0.01)
-    out = law_block.main(["--results", str(csv), "--out", str(tmp_path), "--no-oned"])
+    out = law_block.main(["--results", str(csv), "--out", str(tmp_path), "--no-oned", "--ell", "auto"])
     ranking = out["collapse"]
     assert ranking[0]["variable"] == "F_N*L"
     assert ranking[0]["slope"] == pytest.approx(-0.25, abs=0.02)
@@ -81,4 +81,4 @@ def test_too_few_points_is_a_clear_error(tmp_path):
     rows = (tmp_path / "results.csv").read_text().splitlines()
     (tmp_path / "results.csv").write_text("\n".join(rows[:3]) + "\n")    # header + 2 points
     with pytest.raises(SystemExit, match="fewer than 3 finished points"):
-        law_block.main(["--results", str(csv), "--out", str(tmp_path), "--no-oned"])
+        law_block.main(["--results", str(csv), "--out", str(tmp_path), "--no-oned", "--ell", "auto"])
