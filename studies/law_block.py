@@ -150,21 +150,23 @@ def _oned_point(L: float, P: float, n_slip: int) -> dict:
             "wall_s": time.perf_counter() - t0}
 
 
-def oned_rows(rows, jobs: int, n_slip: int = 7) -> list[dict]:
+def oned_rows(rows, jobs: int, n_slip: int = 7, have=()) -> list[dict]:
+    """The 1D points at every (L, P_ext) of ``rows``; those in ``have`` (an earlier oned.csv) are kept."""
     from joblib import Parallel, delayed
+    known = {(q["L"], q["P_ext"]): q for q in have}
     pts = sorted({(float(r["L"]), float(r["P_ext"])) for r in rows})
-    return Parallel(n_jobs=jobs)(delayed(_oned_point)(L, P, n_slip) for L, P in pts)
+    todo = [p for p in pts if p not in known]
+    for q in Parallel(n_jobs=jobs)(delayed(_oned_point)(L, P, n_slip) for L, P in todo):
+        known[(q["L"], q["P_ext"])] = q
+    return [known[p] for p in pts]
 
 
-def _read_oned(path: Path, rows) -> list[dict]:
-    """The 1D points of an earlier run of the study, if they cover every (L, P_ext) of ``rows``."""
+def _read_oned(path: Path) -> list[dict]:
+    """The 1D points of an earlier run of the study (``oned.csv``), or none."""
     if not path.is_file():
         return []
     with open(path, newline="") as fh:
-        got = [{k: (v if k == "theory_bound" else float(v)) for k, v in r.items()} for r in csv.DictReader(fh)]
-    have = {(q["L"], q["P_ext"]) for q in got}
-    need = {(float(r["L"]), float(r["P_ext"])) for r in rows}
-    return got if need <= have else []
+        return [{k: (v if k == "theory_bound" else float(v)) for k, v in r.items()} for r in csv.DictReader(fh)]
 
 
 def _groups_by_L(fit: dict) -> dict:
@@ -316,7 +318,7 @@ def main(argv=None):
         print(f"  {c['variable']:>8s}: rms {c['rms_ln_residual']:.4f}, slope {c['slope']:+.3f} (n = {c['n']})")
     oned = []
     if not a.no_oned:
-        oned = _read_oned(a.out / "oned.csv", rows) or oned_rows(rows, a.jobs, n_slip=4 if a.quick else 7)
+        oned = oned_rows(rows, a.jobs, n_slip=4 if a.quick else 7, have=_read_oned(a.out / "oned.csv"))
         keys = list(oned[0]) if oned else []
         tmp = a.out / "oned.csv.tmp"
         with open(tmp, "w", newline="") as fh:
