@@ -21,7 +21,7 @@ Output in --out (besides the sweep's ``results.csv``, ``sweep.json`` and ``point
   (ell_c,two-line ~ L/2 at every load at L/H = 2).  ``--ell auto`` uses the measured columns as
   ``frictionfem fit`` does;
   the same for mu_M_first;
-* ``collapse.json``: for F_N, P_ext, L/ell_c (ell_c: the measured two-line ell_c of the first cycle) and
+* ``collapse.json``: for F_N, P_ext, L/ell_c (ell_c: the 1D theory's, ``ell_c_1d``) and
   F_N*L, the rms scatter of ln(mu_M_steady - mu_K) about one power law of that variable over the
   points of the per-L fits, ranked (smallest first);
 * ``law_block.png``: mu_M_steady - mu_K against F_N, one colour per L with the fits drawn (filled: fitted,
@@ -115,19 +115,22 @@ def fitted_rows(rows, fit: dict) -> list[dict]:
 
 def collapse(rows, fit: dict) -> list[dict]:
     """Scatter of ln(mu_M_steady - mu_K) about one power law of each candidate variable, over the
-    points of the per-L fits, ranked; L/ell_c uses the measured ell_c_two_line of the first cycle."""
+    points of the per-L fits, ranked; L/ell_c uses the 1D theory's ell_c (``ell_c_1d``) when the rows
+    carry it, else the measured ell_c_two_line of the first cycle."""
     from collapse import scatter_about_power_law
-    rr = [r for r in fitted_rows(rows, fit) if math.isfinite(float(r.get("ell_c_two_line", math.nan)))]
+    col = "ell_c_1d" if "ell_c_1d" in (rows[0] if rows else {}) else "ell_c_two_line"
+    rr = [r for r in fitted_rows(rows, fit) if math.isfinite(float(r.get(col, math.nan)))]
     if len(rr) < 3:
         return []
     c = lambda k: np.array([float(r[k]) for r in rr])  # noqa: E731
-    L, F, P, lc = c("L"), c("F_N"), c("P_ext"), c("ell_c_two_line")
+    L, F, P, lc = c("L"), c("F_N"), c("P_ext"), c(col)
     d = c("mu_M_steady") - c("mu_K")
     X = {"F_N": F, "P_ext": P, "L/ell_c": L / lc, "F_N*L": F * L}
     out = []
     for name in COLLAPSE_VARS:
         rms, slope = scatter_about_power_law(X[name], d)
-        out.append({"variable": name, "rms_ln_residual": rms, "slope": slope, "n": len(rr)})
+        out.append({"variable": name, "rms_ln_residual": rms, "slope": slope, "n": len(rr),
+                    "ell_c": col if name == "L/ell_c" else ""})
     out.sort(key=lambda e: (not math.isfinite(e["rms_ln_residual"]), e["rms_ln_residual"]))
     return out
 

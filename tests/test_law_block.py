@@ -66,14 +66,17 @@ def test_collapse_ranks_the_generating_variable_first(tmp_path):
     csv = synthetic(tmp_path / "results.csv", -0.25, "F_N*L", noise=0.01)
     out = law_block.main(["--results", str(csv), "--out", str(tmp_path), "--no-oned", "--ell", "auto"])
     ranking = out["collapse"]
-    assert ranking[0]["variable"] == "F_N*L"
-    assert ranking[0]["slope"] == pytest.approx(-0.25, abs=0.02)
+    by_var = {c["variable"]: c for c in ranking}
+    # the 1D theory's ell_c (uniform pressure) does not depend on L, so L/ell_c ~ sqrt(F_N*L): the same
+    # variable to a power law, with the same scatter; either may come first, nothing else
+    assert ranking[0]["variable"] in ("F_N*L", "L/ell_c")
+    assert ranking[0]["rms_ln_residual"] == pytest.approx(by_var["F_N*L"]["rms_ln_residual"], rel=1e-6)
+    assert by_var["F_N*L"]["slope"] == pytest.approx(-0.25, abs=0.02)
     # per L the exponent is the same, -0.25, within the bootstrap CI of 1 % noise
     for g in out["fits"]["per_L"]["groups"]:
         assert g["a_ci"][0] <= -0.25 <= g["a_ci"][1]
     # F_N alone does not collapse lengths whose law is in F_N*L: its scatter is much larger
-    by_var = {c["variable"]: c["rms_ln_residual"] for c in ranking}
-    assert by_var["F_N"] > 5 * by_var["F_N*L"]
+    assert by_var["F_N"]["rms_ln_residual"] > 5 * by_var["F_N*L"]["rms_ln_residual"]
 
 
 def test_too_few_points_is_a_clear_error(tmp_path):
