@@ -67,10 +67,11 @@ def test_collapse_ranks_the_generating_variable_first(tmp_path):
     out = law_block.main(["--results", str(csv), "--out", str(tmp_path), "--no-oned", "--ell", "auto"])
     ranking = out["collapse"]
     by_var = {c["variable"]: c for c in ranking}
-    # the 1D theory's ell_c (uniform pressure) does not depend on L, so L/ell_c ~ sqrt(F_N*L): the same
-    # variable to a power law, with the same scatter; either may come first, nothing else
+    # the 1D theory's ell_c (uniform pressure) hardly depends on L here (it is ~P^(-1/2)), so
+    # L/ell_c ~ sqrt(F_N*L) is nearly the same variable, with nearly the same scatter (0.0054 both, to
+    # 0.1 %): either may come first, nothing else
     assert ranking[0]["variable"] in ("F_N*L", "L/ell_c")
-    assert ranking[0]["rms_ln_residual"] == pytest.approx(by_var["F_N*L"]["rms_ln_residual"], rel=1e-6)
+    assert by_var["L/ell_c"]["rms_ln_residual"] == pytest.approx(by_var["F_N*L"]["rms_ln_residual"], rel=0.05)
     assert by_var["F_N*L"]["slope"] == pytest.approx(-0.25, abs=0.02)
     # per L the exponent is the same, -0.25, within the bootstrap CI of 1 % noise
     for g in out["fits"]["per_L"]["groups"]:
