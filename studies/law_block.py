@@ -222,13 +222,13 @@ def plot(rows, fit: dict, oned: list[dict], path: Path) -> Path:
     if oned:
         ax.plot([], [], "kx", label="1D sheet, numerics (steady cycles)")
         ax.plot([], [], "k--", lw=1, label="1D linear theory (bounded to [μ_K, μ_S])")
-    ok = [r for r in rows if r.get("status") == "ok" and float(r["mu_M_steady"]) > float(r["mu_K"])]
+    ok = fitted or [r for r in rows if r.get("status") == "ok" and float(r["mu_M_steady"]) > float(r["mu_K"])]
     if ok:
         F = np.array([float(r["F_N"]) for r in ok])
         d = np.array([float(r["mu_M_steady"]) - float(r["mu_K"]) for r in ok])
         F0, d0 = float(np.exp(np.mean(np.log(F)))), float(np.exp(np.mean(np.log(d))))
         xx = np.geomspace(F.min(), F.max(), 10)
-        ax.plot(xx, 0.7 * d0 * (xx / F0) ** (-1 / 3), "k:", lw=1, label=r"slope $-1/3$ (guide)")
+        ax.plot(xx, 0.85 * d0 * (xx / F0) ** (-1 / 3), "k:", lw=1, label=r"slope $-1/3$ (guide)")
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel(r"$F_N = P_{ext} L$  (units of $E H$)")
