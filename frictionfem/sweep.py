@@ -471,18 +471,28 @@ def _failed_row(row: dict, rd: Path) -> dict:
     return row
 
 
+def _finished(rd: Path, name: str, row: dict):
+    """The point's finished marker ``name`` (summary.json, ensemble.json) read as a dict; None when it
+    is missing (the row then carries failed.json's error, if there is one) or unreadable (the row is
+    marked failed)."""
+    f = rd / name
+    if not f.is_file():
+        _failed_row(row, rd)
+        return None
+    try:
+        return json.loads(f.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as e:
+        row.update(status="failed", error=f"unreadable {name}: {e}")
+        return None
+
+
 def _shear_row(sw: Sweep, p: Point, rd: Path, row: dict) -> dict:
     cfg = p.config
     row.update({c: math.nan for c in SHEAR_COLUMNS})
     row.update({"W": cfg.plate.W, "k": cfg.plate.k, "v": cfg.plate.v, "hash": p.hash, "run_dir": str(rd),
                 "error": "", "status": "pending"})
-    sfile = rd / "summary.json"
-    if not sfile.is_file():
-        return _failed_row(row, rd)
-    try:
-        s = json.loads(sfile.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as e:
-        row.update(status="failed", error=f"unreadable summary.json: {e}")
+    s = _finished(rd, "summary.json", row)
+    if s is None:
         return row
     fits = s.get("fits") or {}
     for name in ("force", "displacement"):
@@ -497,13 +507,8 @@ def _shear_row(sw: Sweep, p: Point, rd: Path, row: dict) -> dict:
 
 
 def _ensemble_row(rd: Path, row: dict) -> dict:
-    efile = rd / "ensemble.json"
-    if not efile.is_file():
-        return _failed_row(row, rd)
-    try:
-        e = json.loads(efile.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as err:
-        row.update(status="failed", error=f"unreadable ensemble.json: {err}")
+    e = _finished(rd, "ensemble.json", row)
+    if e is None:
         return row
     st = e.get("stats") or {}
 
@@ -540,13 +545,8 @@ def point_row(sw: Sweep, p: Point, out: Path) -> dict:
                 "run_dir": str(rd), "error": "", "stop_reason": "", "status": "pending"})
     if sw.ensemble is not None:
         return _ensemble_row(rd, row)
-    sfile, ffile = rd / "summary.json", rd / "failed.json"
-    if sfile.is_file():
-        try:
-            s = json.loads(sfile.read_text(encoding="utf-8"))
-        except (OSError, ValueError) as e:
-            row.update(status="failed", error=f"unreadable summary.json: {e}")
-            return row
+    s = _finished(rd, "summary.json", row)
+    if s is not None:
         ell = s.get("ell_c") or []
         e2 = s.get("ell_c_two_line") or []
         row.update({
@@ -556,13 +556,6 @@ def point_row(sw: Sweep, p: Point, out: Path) -> dict:
             "mu_M_theory": _f(s.get("mu_M_theory")), "n_precursors": len(s.get("precursors") or []),
             "n_slip_events": s.get("n_slip_events", math.nan), "stop_reason": s.get("stop_reason", ""),
             "wall_time_s": _f(s.get("wall_time_s")), "status": "ok"})
-    elif ffile.is_file():
-        try:
-            fj = json.loads(ffile.read_text(encoding="utf-8"))
-        except (OSError, ValueError):
-            fj = {"error": "failed (unreadable failed.json)"}
-        row.update(status="failed", error=str(fj.get("error", "")).replace("\n", " "),
-                   wall_time_s=_f(fj.get("wall_time_s")))
     return row
 
 
