@@ -235,6 +235,39 @@ def build_neighbours(x, y, r, n_free, n_bottom, Lx, skin, start_old, nbr_old, hi
 
 # ----------------------------------------------------------------------------- the step
 @njit(cache=True)
+def _walls_and_plate(n_free, n_wall_end, N, has_plate, ks, pp, vdrive, t, Mp, W, half, fx, fy, vx, vy, plate, acc):
+    """The second half-kick of the plate and the step's wall sums (both engines): the force on the
+    bottom wall, the spring force on the plate, its acceleration and velocity (given to every plate
+    grain), accumulated into ``acc`` = [spring, bottom x, bottom y, plate y, steps]; returns the spring force."""
+    fbx = 0.0
+    fby = 0.0
+    for i in range(n_free, n_wall_end):
+        fbx += fx[i]
+        fby += fy[i]
+    fsp = 0.0
+    fpy = 0.0
+    if has_plate:
+        fpx = 0.0
+        for i in range(n_wall_end, N):
+            fpx += fx[i]
+            fpy += fy[i]
+        fsp = ks * (pp[4] + vdrive * t - plate[0])
+        plate[4] = (fsp + fpx) / Mp
+        plate[5] = (fpy - W) / Mp
+        plate[2] += half * plate[4]
+        plate[3] += half * plate[5]
+        for i in range(n_wall_end, N):
+            vx[i] = plate[2]
+            vy[i] = plate[3]
+    acc[0] += fsp
+    acc[1] += fbx
+    acc[2] += fby
+    acc[3] += fpy
+    acc[4] += 1.0
+    return fsp
+
+
+@njit(cache=True)
 def advance(nsteps, step0, dt, sample_every, x, y, vx, vy, w, ax, ay, aw, r, inv_m, inv_I, bx, by, n_free,
             n_bottom, plate, pp, xref, yref, start, nbr, hist, ncode, npar, gcoef, tcode, tpar, skin, Lx, gravity,
             rec, acc, counters):
@@ -371,31 +404,7 @@ def advance(nsteps, step0, dt, sample_every, x, y, vx, vy, w, ax, ay, aw, r, inv
             vy[i] += half * ay[i]
             w[i] += half * aw[i]
             ke += 0.5 * (vx[i] * vx[i] + vy[i] * vy[i]) / inv_m[i] + 0.5 * w[i] * w[i] / inv_I[i]
-        fbx = 0.0
-        fby = 0.0
-        for i in range(n_free, n_wall_end):
-            fbx += fx[i]
-            fby += fy[i]
-        fsp = 0.0
-        fpy = 0.0
-        if has_plate:
-            fpx = 0.0
-            for i in range(n_wall_end, N):
-                fpx += fx[i]
-                fpy += fy[i]
-            fsp = ks * (pp[4] + vdrive * t - plate[0])
-            plate[4] = (fsp + fpx) / Mp
-            plate[5] = (fpy - W) / Mp
-            plate[2] += half * plate[4]
-            plate[3] += half * plate[5]
-            for i in range(n_wall_end, N):
-                vx[i] = plate[2]
-                vy[i] = plate[3]
-        acc[0] += fsp
-        acc[1] += fbx
-        acc[2] += fby
-        acc[3] += fpy
-        acc[4] += 1.0
+        fsp = _walls_and_plate(n_free, n_wall_end, N, has_plate, ks, pp, vdrive, t, Mp, W, half, fx, fy, vx, vy, plate, acc)
         if (step0 + step + 1) % sample_every == 0 and counters[0] < rec.shape[0]:
             k = counters[0]
             n = acc[4]

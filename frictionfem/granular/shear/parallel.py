@@ -46,7 +46,7 @@ from numba import njit, prange
 from ...numba_cache import drop_stale_cache
 from .. import forces as _f
 from ..forces import N_HISTORY, _sign, normal_force_kernel, tangential_force_kernel
-from .model import _NREC, _kind, _min_image, _pair_geometry, _pair_law, _sort_merge_row, _unit_normal
+from .model import _NREC, _kind, _walls_and_plate, _min_image, _pair_geometry, _pair_law, _sort_merge_row, _unit_normal
 
 drop_stale_cache(__file__, str(Path(__file__).parents[1] / "forces.py"), str(Path(__file__).with_name("model.py")))
 
@@ -480,31 +480,7 @@ def advance_parallel(nthreads, nsteps, step0, dt, sample_every, x, y, vx, vy, w,
         nxt = step + 1 < nsteps
         _gather_pass(gb, n_free, half, dt, Lx, gravity, nxt, sample, x, y, vx, vy, w, ax, ay, aw, vpx, vpy, wp, r, inv_m,
                      inv_I, xref, yref, skin2, start, rstart, rpair, pcfx, pcfy, pfs, pon, fx, fy, tq, kei, moved)
-        fbx = 0.0
-        fby = 0.0
-        for i in range(n_free, n_wall_end):
-            fbx += fx[i]
-            fby += fy[i]
-        fsp = 0.0
-        fpy = 0.0
-        if has_plate:
-            fpx = 0.0
-            for i in range(n_wall_end, N):
-                fpx += fx[i]
-                fpy += fy[i]
-            fsp = ks * (pp[4] + vdrive * t - plate[0])
-            plate[4] = (fsp + fpx) / Mp
-            plate[5] = (fpy - W) / Mp
-            plate[2] += half * plate[4]
-            plate[3] += half * plate[5]
-            for i in range(n_wall_end, N):
-                vx[i] = plate[2]
-                vy[i] = plate[3]
-        acc[0] += fsp
-        acc[1] += fbx
-        acc[2] += fby
-        acc[3] += fpy
-        acc[4] += 1.0
+        fsp = _walls_and_plate(n_free, n_wall_end, N, has_plate, ks, pp, vdrive, t, Mp, W, half, fx, fy, vx, vy, plate, acc)
         if sample:
             ke = 0.0
             for i in range(n_free):
