@@ -1,6 +1,6 @@
 """Does mu_M = mu_K + C F_N^(-1/3) hold for the 2D block?  The law study of issue 17.
 
-    python studies/law_block.py --quick --out /tmp/law_block_quick            # CI: H/8, 8 points
+    python studies/law_block.py --quick --out /tmp/law_block_quick            # a small check: H/8, 8 points, ~3-6 min
     nice python studies/law_block.py --sweep models/sweep_law_block_h10.toml --jobs 2 --out runs/law_block_h10
     nice python studies/law_block.py --jobs 2 --out runs/law_block            # the issue's grid: H/20, resolve_fronts
     python studies/law_block.py --results runs/law_block_h10/results.csv --out runs/law_block_h10   # analyse only
@@ -283,7 +283,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--out", type=Path, required=True, help="sweep and study folder")
     ap.add_argument("--sweep", type=Path, default=SWEEP, help=f"sweep TOML (default {SWEEP.relative_to(ROOT)})")
-    ap.add_argument("--quick", action="store_true", help="CI: H/8, V = 1e-4, L/H = 2 and 4, 4 loads, 4 slips")
+    ap.add_argument("--quick", action="store_true", help="a small check: H/8, V = 1e-4, L/H = 2 and 4, 4 loads, 4 slips")
     ap.add_argument("--results", type=Path, default=None, help="analyse an existing results.csv instead of running")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--no-oned", action="store_true", help="leave out the 1D sheet on the figure")
