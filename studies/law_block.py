@@ -54,7 +54,7 @@ SWEEP = ROOT / "models" / "sweep_law_block.toml"
 ONED_MODEL = ROOT / "models" / "oned_otsuki2013.toml"
 COLLAPSE_VARS = ("F_N", "P_ext", "L/ell_c", "F_N*L")
 QUICK = {"base": str(ROOT / "models" / "otsuki2013_2d.toml"), "kind": "block",
-         "description": "law_block --quick: H/8, V = 1e-4 (CI only)",
+         "description": "law_block --quick: H/8, V = 1e-4 (a small check, not physics)",
          "set": {"mesh.element_size": 0.125, "loading.V": 1e-4, "loading.n_slip_events": 4, "loading.U_max": 1.0,
                  "output.vtk": False, "output.plots": False},
          "grid": {"geometry.L": [2.0, 4.0], "loading.P_ext": [0.004, 0.008, 0.016, 0.032]}}
