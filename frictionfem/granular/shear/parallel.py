@@ -30,15 +30,17 @@ import os
 from pathlib import Path
 
 # numba's OpenMP threads spin GOMP_SPINCOUNT times (default 3e5 pause instructions, ~0.1-1 ms) at every
-# barrier before they sleep.  This step synchronises twice per step, ~100 µs apart: on an oversubscribed
-# machine a spinning thread eats the time slice its partner needs (measured here at load 9 on 2 cores:
-# 30 ms a step, 40x slower than one thread; at load 4, 300 steps of 2,000 grains on 2 threads took 6.7 s
-# with the default, 0.74 s with 3e4, 0.10-0.15 s with 3000 and 0.05-0.08 s with 0-300, against 0.06-0.08 s
-# on one thread).  300 spins (a few µs) still bridge the gaps between the parallel regions of a step on
-# an idle machine.  Read when libgomp loads (the first parallel call); set GOMP_SPINCOUNT or
-# OMP_WAIT_POLICY yourself to override.
+# barrier before they sleep.  This step synchronises twice per step, ~100 µs apart.  On an idle 2-core
+# machine (load 0.4-0.8, 2,000 grains, `studies/granular_shear.py --benchmark`) two threads gave 1.84e7
+# particle-steps/s with 3e5 spins, 1.82e7 with 3e4 and 1.0e7 with 300 (one thread: 1.36e7): with too few
+# spins the threads fall asleep between the parallel regions of a step and the wake-ups cost more than
+# the second core gains.  On an oversubscribed machine a spinning thread eats the time slice its partner
+# needs (load 4: 300 steps on 2 threads took 6.7 s with 3e5, 0.74 s with 3e4, 0.05-0.08 s with 0-300,
+# against 0.06-0.08 s on one thread).  3e4 keeps the idle-machine speed and bounds the loss on a busy
+# one; run.threads defaults to 1, where the setting does not matter.  Read when libgomp loads (the first
+# parallel call); set GOMP_SPINCOUNT or OMP_WAIT_POLICY yourself to override (300 on a busy machine).
 if "OMP_WAIT_POLICY" not in os.environ:
-    os.environ.setdefault("GOMP_SPINCOUNT", "300")
+    os.environ.setdefault("GOMP_SPINCOUNT", "30000")
 
 import numpy as np
 from numba import njit, prange
