@@ -235,6 +235,32 @@ def build_neighbours(x, y, r, n_free, n_bottom, Lx, skin, start_old, nbr_old, hi
 
 # ----------------------------------------------------------------------------- the step
 @njit(cache=True)
+def _plate_kick_drift(n_wall_end, N, half, dt, Lx, plate, bx, by, x, y, vx, vy, vpx, vpy, wp):
+    """The plate's first half-kick and drift (both engines): plate = [X, Y, VX, VY, AX, AY], and every
+    plate grain placed at its glued offset (bx, by) from it, moving with it (predicted velocity for the
+    tangential law in vpx, vpy; no rotation)."""
+    plate[2] += half * plate[4]
+    plate[3] += half * plate[5]
+    pvx = plate[2] + half * plate[4]
+    pvy = plate[3] + half * plate[5]
+    plate[0] += dt * plate[2]
+    plate[1] += dt * plate[3]
+    X = plate[0]
+    ox = X - Lx * math.floor(X / Lx)
+    for i in range(n_wall_end, N):
+        xn = bx[i] + ox
+        if xn >= Lx:
+            xn -= Lx
+        x[i] = xn
+        y[i] = by[i] + plate[1]
+        vx[i] = plate[2]
+        vy[i] = plate[3]
+        vpx[i] = pvx
+        vpy[i] = pvy
+        wp[i] = 0.0
+
+
+@njit(cache=True)
 def _walls_and_plate(n_free, n_wall_end, N, has_plate, ks, pp, vdrive, t, Mp, W, half, fx, fy, vx, vy, plate, acc):
     """The second half-kick of the plate and the step's wall sums (both engines): the force on the
     bottom wall, the spring force on the plate, its acceleration and velocity (given to every plate
@@ -323,25 +349,7 @@ def advance(nsteps, step0, dt, sample_every, x, y, vx, vy, w, ax, ay, aw, r, inv
             vpy[i] = 0.0
             wp[i] = 0.0
         if has_plate:
-            plate[2] += half * plate[4]
-            plate[3] += half * plate[5]
-            pvx = plate[2] + half * plate[4]
-            pvy = plate[3] + half * plate[5]
-            plate[0] += dt * plate[2]
-            plate[1] += dt * plate[3]
-            X = plate[0]
-            ox = X - Lx * math.floor(X / Lx)
-            for i in range(n_wall_end, N):
-                xn = bx[i] + ox
-                if xn >= Lx:
-                    xn -= Lx
-                x[i] = xn
-                y[i] = by[i] + plate[1]
-                vx[i] = plate[2]
-                vy[i] = plate[3]
-                vpx[i] = pvx
-                vpy[i] = pvy
-                wp[i] = 0.0
+            _plate_kick_drift(n_wall_end, N, half, dt, Lx, plate, bx, by, x, y, vx, vy, vpx, vpy, wp)
         # neighbour list
         need = False
         for i in range(N):

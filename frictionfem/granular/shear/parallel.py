@@ -48,7 +48,7 @@ from numba import njit, prange
 from ...numba_cache import drop_stale_cache
 from .. import forces as _f
 from ..forces import N_HISTORY, _sign, normal_force_kernel, tangential_force_kernel
-from .model import _NREC, _kind, _walls_and_plate, _min_image, _pair_geometry, _pair_law, _sort_merge_row, _unit_normal
+from .model import _NREC, _kind, _plate_kick_drift, _walls_and_plate, _min_image, _pair_geometry, _pair_law, _sort_merge_row, _unit_normal
 
 drop_stale_cache(__file__, str(Path(__file__).parents[1] / "forces.py"), str(Path(__file__).with_name("model.py")))
 
@@ -286,6 +286,28 @@ def _pair_pass(cb, x, y, r, vx, vy, w, vpx, vpy, wp, start, nbr, hist, pk, pg, n
         mov[c] = mo
 
 
+@njit(cache=True)
+def _kick_drift_one(k, half, dt, Lx, x, y, vx, vy, w, ax, ay, aw, vpx, vpy, wp, xref, yref, skin2):
+    """Free grain k: half-kick, predicted velocities, drift (periodic in x); True when it has moved
+    farther than the skin from where the neighbour list was built."""
+    vx[k] += half * ax[k]
+    vy[k] += half * ay[k]
+    w[k] += half * aw[k]
+    vpx[k] = vx[k] + half * ax[k]
+    vpy[k] = vy[k] + half * ay[k]
+    wp[k] = w[k] + half * aw[k]
+    xn = x[k] + dt * vx[k]
+    if xn >= Lx:
+        xn -= Lx
+    elif xn < 0.0:
+        xn += Lx
+    x[k] = xn
+    y[k] += dt * vy[k]
+    dxr = _min_image(x[k] - xref[k], Lx)
+    dyr = y[k] - yref[k]
+    return dxr * dxr + dyr * dyr > skin2
+
+
 @njit(parallel=True, cache=True)
 def _gather_pass(gb, n_free, half, dt, Lx, gravity, next_step, want_ke, x, y, vx, vy, w, ax, ay, aw, vpx, vpy, wp, r, inv_m,
                  inv_I, xref, yref, skin2, start, rstart, rpair, pcfx, pcfy, pfs, pon, fx, fy, tq, kei, moved):
@@ -322,24 +344,9 @@ def _gather_pass(gb, n_free, half, dt, Lx, gravity, next_step, want_ke, x, y, vx
                 w[k] += half * aw[k]
                 if want_ke:
                     kei[k] = 0.5 * (vx[k] * vx[k] + vy[k] * vy[k]) / inv_m[k] + 0.5 * w[k] * w[k] / inv_I[k]
-                if next_step:
-                    vx[k] += half * ax[k]
-                    vy[k] += half * ay[k]
-                    w[k] += half * aw[k]
-                    vpx[k] = vx[k] + half * ax[k]
-                    vpy[k] = vy[k] + half * ay[k]
-                    wp[k] = w[k] + half * aw[k]
-                    xn = x[k] + dt * vx[k]
-                    if xn >= Lx:
-                        xn -= Lx
-                    elif xn < 0.0:
-                        xn += Lx
-                    x[k] = xn
-                    y[k] += dt * vy[k]
-                    dxr = _min_image(x[k] - xref[k], Lx)
-                    dyr = y[k] - yref[k]
-                    if dxr * dxr + dyr * dyr > skin2:
-                        mv = 1
+                if next_step and _kick_drift_one(k, half, dt, Lx, x, y, vx, vy, w, ax, ay, aw, vpx, vpy, wp,
+                                                 xref, yref, skin2):
+                    mv = 1
         moved[c] = mv
 
 
@@ -351,22 +358,7 @@ def _kick_drift(n_free, half, dt, Lx, x, y, vx, vy, w, ax, ay, aw, vpx, vpy, wp,
     for c in prange(nch):
         mv = 0
         for i in range(b[c], b[c + 1]):
-            vx[i] += half * ax[i]
-            vy[i] += half * ay[i]
-            w[i] += half * aw[i]
-            vpx[i] = vx[i] + half * ax[i]
-            vpy[i] = vy[i] + half * ay[i]
-            wp[i] = w[i] + half * aw[i]
-            xn = x[i] + dt * vx[i]
-            if xn >= Lx:
-                xn -= Lx
-            elif xn < 0.0:
-                xn += Lx
-            x[i] = xn
-            y[i] += dt * vy[i]
-            dxr = _min_image(x[i] - xref[i], Lx)
-            dyr = y[i] - yref[i]
-            if dxr * dxr + dyr * dyr > skin2:
+            if _kick_drift_one(i, half, dt, Lx, x, y, vx, vy, w, ax, ay, aw, vpx, vpy, wp, xref, yref, skin2):
                 mv = 1
         moved[c] = mv
 
@@ -419,25 +411,7 @@ def advance_parallel(nthreads, nsteps, step0, dt, sample_every, x, y, vx, vy, w,
         t = (step0 + step + 1) * dt
         # (the free grains' half-kick and drift: done by the previous gather pass or _kick_drift)
         if has_plate:
-            plate[2] += half * plate[4]
-            plate[3] += half * plate[5]
-            pvx = plate[2] + half * plate[4]
-            pvy = plate[3] + half * plate[5]
-            plate[0] += dt * plate[2]
-            plate[1] += dt * plate[3]
-            X = plate[0]
-            ox = X - Lx * math.floor(X / Lx)
-            for i in range(n_wall_end, N):
-                xn = bx[i] + ox
-                if xn >= Lx:
-                    xn -= Lx
-                x[i] = xn
-                y[i] = by[i] + plate[1]
-                vx[i] = plate[2]
-                vy[i] = plate[3]
-                vpx[i] = pvx
-                vpy[i] = pvy
-                wp[i] = 0.0
+            _plate_kick_drift(n_wall_end, N, half, dt, Lx, plate, bx, by, x, y, vx, vy, vpx, vpy, wp)
         # neighbour list
         need = False
         for c in range(nch):
