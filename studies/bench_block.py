@@ -17,6 +17,10 @@ c    per-step cost of the reference run in units of one back-substitution of the
      final field).
 d    peak memory (resident set) of a run at L/H = 16, H/40 to its first bulk slip, in a
      fresh process (target < 2 GB).
+g    the graded mesh (``mesh.z_growth``): the reference geometry (L/H = 4, H/40; ``--L 16`` for
+     L/H = 16) to its first bulk slip with ``solver.resolve_fronts = true``, on the uniform mesh and
+     graded above z = 0.2 H by 1.3 a row (``GRADED``), back to back: μ_M_first of each, their
+     difference, DOFs, steps, wall times and the speed ratio (not in the default set).
 p    the case of a with the explicit scheme at the step the published runs used (Δt = 1e-6,
      PHYSICS.md), run in full, not projected: wall time, μ_M_first and the ratio to the
      implicit default timed in the same process (about 2 hours here; not in the default set).
@@ -256,15 +260,37 @@ def bench_d(quick):
     return d["rss_mb"]
 
 
+GRADED = ["mesh.z_growth=1.3", "mesh.z_fine=0.2", "mesh.max_aspect=8"]
+
+
+def bench_g(quick, L=4.0):
+    """Uniform against graded mesh, both with resolve_fronts, to the first bulk slip."""
+    es = 0.1 if quick else 0.025
+    base = [f"geometry.L={L!r}", f"mesh.element_size={es}", "loading.n_slip_events=1", "solver.resolve_fronts=true"]
+    print(f"g. graded mesh against uniform, L/H = {L:g}, H/{round(1 / es)}, resolve_fronts, first bulk slip")
+    res = {}
+    for name, extra in (("uniform", []), ("graded", GRADED)):
+        w, r = timed(base + extra)
+        s = r.summary
+        res[name] = {"wall": w, "mu_M_first": s["mu_M_first"], "steps": s["n_steps"], "ndof": s["ndof"]}
+        print(f"   {name:8s} ndof {s['ndof']:6d}  steps {s['n_steps']:7d}  wall {w:7.1f} s  mu_M_first "
+              f"{s['mu_M_first']:.5f}", flush=True)
+    u, g = res["uniform"], res["graded"]
+    print(f"   graded/uniform: mu_M_first {(g['mu_M_first'] / u['mu_M_first'] - 1) * 100:+.2f} %, "
+          f"DOFs {g['ndof'] / u['ndof']:.3f}, speed-up {u['wall'] / g['wall']:.2f}x")
+    return res
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="small cases only (CI)")
-    ap.add_argument("--only", default="ref,a,b,c,d", help="comma-separated subset of ref,a,b,c,d,p")
+    ap.add_argument("--only", default="ref,a,b,c,d", help="comma-separated subset of ref,a,b,c,d,g,p")
+    ap.add_argument("--L", type=float, default=4.0, help="g: block length L/H (default 4)")
     args = ap.parse_args(argv)
     which = set(args.only.split(","))
-    bad = which - {"ref", "a", "b", "c", "d", "p"}
+    bad = which - {"ref", "a", "b", "c", "d", "g", "p"}
     if bad:
-        ap.error(f"--only: unknown part(s) {sorted(bad)}; allowed: ref, a, b, c, d, p")
+        ap.error(f"--only: unknown part(s) {sorted(bad)}; allowed: ref, a, b, c, d, g, p")
     out = {}
     if "ref" in which or "c" in which:
         sets, w, s = bench_ref(args.quick)
@@ -277,6 +303,8 @@ def main(argv=None):
         out["b_exponent"] = bench_b(args.quick)
     if "d" in which:
         out["d_rss_mb"] = bench_d(args.quick)
+    if "g" in which:
+        out["g"] = bench_g(args.quick, args.L)
     if "p" in which:
         out["p_ratio"] = bench_p(args.quick)
     return out

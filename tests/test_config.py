@@ -51,7 +51,7 @@ EXPECTED_DEFAULTS = {
         "preload_time": 20.0,
         "wave_check": "warn",
     },
-    "mesh": {"element_size": 0.025},
+    "mesh": {"element_size": 0.025, "z_growth": 1.0, "z_fine": 0.3, "max_aspect": 8.0},
     "solver": {
         "integrator": "implicit",
         "scheme": "bdf2",
@@ -591,7 +591,8 @@ _PLAUSIBLE = {
         "preload_time": _fl(1e-3, 100),
         "wave_check": st.sampled_from(["warn", "error", "off"]),
     },
-    "mesh": {"element_size": _fl(1e-3, 0.3)},
+    "mesh": {"element_size": _fl(1e-3, 0.3), "z_growth": _fl(1.0, 1.6), "z_fine": _fl(0.01, 1.5),
+             "max_aspect": _fl(1.0, 20.0)},
     "solver": {
         "integrator": st.sampled_from(["implicit", "explicit"]),
         "scheme": st.sampled_from(["bdf2", "theta"]),

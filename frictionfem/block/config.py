@@ -86,6 +86,11 @@ KEYS = {
     "mesh": {
         "element_size": F(0.025, "target element size", 0.0, lo_open=True,
                           allowed="0 < element_size <= min(geometry.H/4, geometry.L/2)"),
+        "z_growth": F(1.0, "graded mesh: ratio of successive element heights above mesh.z_fine (1: uniform; the "
+                      "elements along x and in the base layer stay element_size)", 1.0, 1.5),
+        "z_fine": F(0.3, "graded mesh: height of the base layer meshed uniformly at element_size, in H", 0.0,
+                    lo_open=True, allowed="geometry.h + geometry.rod_band <= z_fine <= geometry.H when z_growth > 1"),
+        "max_aspect": F(8.0, "graded mesh: largest element height, in units of element_size", 1.0),
     },
     "solver": {
         "integrator": S("implicit", "time integrator", ("implicit", "explicit")),
@@ -176,6 +181,12 @@ def _config(c: dict[str, dict[str, Any]]) -> list[str]:
     if es > bound:
         problems.append(out_of_range("mesh.element_size", es, "0 < element_size <= min(geometry.H/4, geometry.L/2)",
                                      f"= {bound!r} with geometry.H = {g['H']!r}, geometry.L = {g['L']!r}"))
+    m = c["mesh"]
+    if m["z_growth"] > 1.0 and not g["h"] + g["rod_band"] <= m["z_fine"] <= g["H"]:
+        problems.append(out_of_range("mesh.z_fine", m["z_fine"],
+                                     "geometry.h + geometry.rod_band <= z_fine <= geometry.H when mesh.z_growth > 1",
+                                     f"geometry.h + geometry.rod_band = {g['h'] + g['rod_band']!r}, "
+                                     f"geometry.H = {g['H']!r}: the rod's nodes must lie in the uniform layer"))
     sm = c["fronts"]["smoothing"]
     if sm < es:
         problems.append(out_of_range("fronts.smoothing", sm, "smoothing >= mesh.element_size",

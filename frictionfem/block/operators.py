@@ -1,7 +1,10 @@
 """Finite-element operators of the 2D block (scikit-fem): mesh, K, C, M, loads, DOF maps.
 
 The block occupies 0 ≤ x ≤ L, 0 ≤ z ≤ H and is meshed with bilinear quadrilaterals (Q1)
-of size ``mesh.element_size`` (rounded so that whole elements fit L and H).
+of size ``mesh.element_size`` (rounded so that whole elements fit L and H).  With
+``mesh.z_growth`` > 1 the mesh is graded in z (:func:`z_nodes`): uniform at element_size up to
+``mesh.z_fine``, then each element row taller by that factor, up to ``mesh.max_aspect`` ×
+element_size.  The columns (x) stay uniform, so the base nodes are the same as on the uniform mesh.
 
 Material (Kelvin–Voigt)
 -----------------------
@@ -60,6 +63,15 @@ class BlockOperators:
     H: float
     lam: float
     mu: float
+
+    @property
+    def min_element_height(self) -> float:
+        """The smallest element height: H/nz on a uniform mesh, the base layer's on a graded one."""
+        z = np.unique(self.mesh.p[1])
+        dz = np.diff(z)
+        if np.ptp(dz) <= 1e-9 * self.H:
+            return self.H / self.nz
+        return float(np.min(dz))
 
     @property
     def ndof(self) -> int:
@@ -135,12 +147,53 @@ def mesh_divisions(L: float, H: float, element_size: float) -> tuple[int, int]:
     return nx, nz
 
 
+def z_nodes(H: float, element_size: float, z_fine: float = 0.0, growth: float = 1.0,
+            max_aspect: float = 1.0) -> np.ndarray:
+    """The z-coordinates of the mesh rows: uniform (``round(H/element_size)`` rows) when ``growth``
+    is 1; otherwise rows of height h₀ (``element_size`` rounded so that whole rows fill ``z_fine``)
+    up to ``z_fine``, then heights h₀·growthᵏ capped at ``max_aspect``·h₀, the rows above ``z_fine``
+    stretched by one common factor so that the last node is at ``H`` exactly.
+
+    Parameters
+    ----------
+    H, element_size, z_fine : float
+        block height, base-layer element size and base-layer height (units of H).
+    growth : float
+        ratio of successive element heights above ``z_fine`` (>= 1).
+    max_aspect : float
+        largest element height over h₀.
+
+    Returns
+    -------
+    numpy.ndarray
+        increasing z from 0 to H.
+    """
+    if growth <= 1.0 or z_fine >= H:
+        _, nz = mesh_divisions(1.0, H, element_size)
+        return np.linspace(0.0, H, nz + 1)
+    n0 = max(1, int(round(z_fine / element_size)))
+    h0 = z_fine / n0
+    z = list(np.linspace(0.0, z_fine, n0 + 1))
+    dz = h0
+    while z[-1] < H - 1e-9 * H:
+        dz = min(dz * growth, max_aspect * h0)
+        z.append(z[-1] + dz)
+    z = np.asarray(z)
+    if z.size > n0 + 2 and (z[-1] - H) > 0.5 * (z[-1] - z[-2]):
+        z = z[:-1]        # drop a last row that overshoots H by more than half its height
+    z[n0:] = z_fine + (z[n0:] - z_fine) * (H - z_fine) / (z[-1] - z_fine)
+    z[-1] = H
+    return z
+
+
 def build_operators(cfg) -> BlockOperators:
     """Assemble the block's operators from a validated :class:`frictionfem.block.config.Config`."""
     g, mat, msh = cfg.geometry, cfg.material, cfg.mesh
     L, H = g.L, g.H
-    nx, nz = mesh_divisions(L, H, msh.element_size)
-    mesh = MeshQuad.init_tensor(np.linspace(0.0, L, nx + 1), np.linspace(0.0, H, nz + 1))
+    nx, _ = mesh_divisions(L, H, msh.element_size)
+    zs = z_nodes(H, msh.element_size, msh.z_fine, msh.z_growth, msh.max_aspect)
+    nz = zs.size - 1
+    mesh = MeshQuad.init_tensor(np.linspace(0.0, L, nx + 1), zs)
     tol = 1e-9 * max(L, H)
     mesh = mesh.with_boundaries({
         "bottom": lambda x: np.abs(x[1]) < tol,

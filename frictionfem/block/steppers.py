@@ -179,7 +179,7 @@ class ImplicitStepper:
         # smallest step worth resolving stick/slip switches at: a quarter of the shear-wave
         # transit time of one element
         cs = math.sqrt(ops.mu / cfg.material.rho)
-        self.dt_front = 0.25 * min(ops.L / ops.nx, ops.H / ops.nz) / cs
+        self.dt_front = 0.25 * min(ops.L / ops.nx, ops.min_element_height) / cs
         if s.resolve_fronts:
             # converged μ_M needs the mesh-scale front dynamics resolved (README, "Accuracy")
             self.dt_max = min(self.dt_max, self.dt_front)
