@@ -39,3 +39,14 @@ def test_study_quick_mode_writes_figures_and_a_table(tmp_path, script):
     tables = [p for p in written if p.suffix in (".csv", ".json") and p.stat().st_size > 0]
     assert pngs, f"{script} wrote no figure"
     assert tables, f"{script} wrote no table"
+
+
+def test_graded_mesh_quick(tmp_path):
+    """studies/graded_mesh.py --quick: both cases run, in the physical range, with fewer DOFs graded."""
+    import json
+    _run("graded_mesh.py", tmp_path / "rows.json")
+    rows = json.loads((tmp_path / "rows.json").read_text())
+    assert [r["case"] for r in rows] == ["uniform_rf", "graded_rf"]
+    for r in rows:
+        assert 0.1 - 1e-9 <= r["mu_M_first"] <= 0.38 + 1e-9
+    assert rows[1]["ndof"] < rows[0]["ndof"]
