@@ -11,7 +11,8 @@ Each case is the reference model (``models/otsuki2013_2d.toml``, P_ext = 0.006) 
                        8 element sizes), ``resolve_fronts``;
 * ``uniform_default``  uniform mesh, the adaptive default;
 * ``graded_default``   graded mesh, the adaptive default;
-* ``graded_dtK``       graded mesh, the adaptive default with ``solver.dt_max`` = K × dt_front (K = 2, 4).
+* ``graded_dtK``       graded mesh, the adaptive default with the step capped at K × dt_front
+                       (``solver.front_steps = K``, K = 2, 4).
 
 Printed per case: μ_M of every cycle, μ_M_first, μ_M_steady (the mean after the first), steps, DOFs, wall
 time; then every case against the first one (by default ``uniform_rf``): the relative change of each
@@ -37,15 +38,6 @@ GRADED = ["mesh.z_growth=1.3", "mesh.z_fine=0.2", "mesh.max_aspect=8"]
 CASES = ("uniform_rf", "graded_rf", "uniform_default", "graded_default", "graded_dt2", "graded_dt4")
 
 
-def dt_front(es: float) -> float:
-    """The stepper's dt_front for element size ``es`` with the reference material."""
-    from frictionfem import load_config
-    from frictionfem.block.operators import build_operators
-    from frictionfem.block.steppers import ImplicitStepper, Loading
-    cfg = load_config(MODEL, QUIET + [f"mesh.element_size={es!r}", "geometry.L=1"])
-    return ImplicitStepper(build_operators(cfg), cfg, Loading.from_config(cfg)).dt_front
-
-
 def case_sets(name: str, es: float) -> list[str]:
     """The ``--set`` overrides of one case."""
     if name not in CASES:
@@ -54,8 +46,7 @@ def case_sets(name: str, es: float) -> list[str]:
     if name.endswith("_rf"):
         return mesh + ["solver.resolve_fronts=true"]
     if name.startswith("graded_dt"):
-        k = float(name[len("graded_dt"):])
-        return mesh + [f"solver.dt_max={k * dt_front(es)!r}"]
+        return mesh + [f"solver.front_steps={float(name[len('graded_dt'):])!r}"]
     return mesh
 
 
@@ -76,6 +67,8 @@ def main(argv=None) -> list[dict]:
     ap.add_argument("--mesh", type=float, default=None, help="mesh.element_size (default 0.025; --quick 0.1)")
     ap.add_argument("--slips", type=int, default=None, help="bulk slips per run (default 3; --quick 1)")
     ap.add_argument("--quick", action="store_true", help="CI size: L/H = 2, H/10, first slip, uniform_rf against graded_rf")
+    ap.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+                    help="one more model override for every case (repeatable), e.g. loading.P_ext=0.012")
     ap.add_argument("--out", type=Path, default=None, help="write the rows as JSON here")
     a = ap.parse_args(argv)
     es = a.mesh or (0.1 if a.quick else 0.025)
@@ -87,9 +80,11 @@ def main(argv=None) -> list[dict]:
     names = (a.cases or ("uniform_rf,graded_rf" if a.quick else ",".join(CASES))).split(",")
     for n in names:
         case_sets(n, es)                       # unknown names refused before any run
+    from frictionfem import load_config
+    load_config(MODEL, QUIET + a.sets)         # bad --set refused before any run (names the key)
     rows = []
     for n in names:
-        r = run_case(n, es, slips, ["geometry.L=2"] if a.quick else [])
+        r = run_case(n, es, slips, (["geometry.L=2"] if a.quick else []) + a.sets)
         rows.append(r)
         print(f"{n:16s} ndof {r['ndof']:6d}  steps {r['steps']:7d}  wall {r['wall_s']:8.1f} s  mu_M "
               + " / ".join(f"{m:.4f}" for m in r["mu_M"])

@@ -294,6 +294,21 @@ def test_resolve_fronts_caps_every_step_at_dt_front():
     assert capped.summary["mu_M_first"] == pytest.approx(default["mu_M_first"], rel=0.01)
 
 
+def test_front_steps_caps_every_step_at_a_multiple_of_dt_front():
+    """solver.front_steps = K caps the implicit step at K·dt_front: every recorded step obeys it,
+    the cap is reached, and K = 1 is the same run as resolve_fronts (bit for bit)."""
+    from frictionfem.block.steppers import ImplicitStepper, Loading
+    base = ["geometry.L=2", "mesh.element_size=0.1", "loading.n_slip_events=1"]
+    cfg = cfg_of(*base, "solver.front_steps=3")
+    dt_front = ImplicitStepper(build_operators(cfg), cfg, Loading.from_config(cfg)).dt_front
+    dts = simulate(cfg).history["dt"]
+    assert dts.max() <= 3 * dt_front * (1 + 1e-12)
+    assert dts.max() >= 3 * dt_front * (1 - 1e-12)
+    one = simulate(cfg_of(*base, "solver.front_steps=1")).summary
+    rf = simulate(cfg_of(*base, "solver.resolve_fronts=true")).summary
+    assert one["mu_M"] == rf["mu_M"] and one["n_steps"] == rf["n_steps"]
+
+
 def test_explicit_stable_step_is_deterministic_and_matches_the_dense_eigenvalues():
     """Δt of the explicit scheme, 2/ω_max (√(1+ζ²) − ζ), from ARPACK with a fixed start vector:
     the same to the last bit on every call (a random start made identical explicit runs differ),

@@ -60,6 +60,7 @@ EXPECTED_DEFAULTS = {
         "dt_min": 1e-6,
         "adaptive": True,
         "resolve_fronts": False,
+        "front_steps": 0.0,
         "rtol": 5e-4,
         "friction_tol": 1e-10,
         "max_iter": 100,
@@ -607,6 +608,7 @@ _PLAUSIBLE = {
         "max_steps": st.integers(1, 10**9),
         "adaptive": st.booleans(),
         "resolve_fronts": st.booleans(),
+        "front_steps": _fl(-1.0, 100.0),
     },
     "output": {
         "dir": st.text(max_size=8),

@@ -103,6 +103,8 @@ KEYS = {
                       "reference run)"),
         "resolve_fronts": B(False, "implicit: cap the step at dt_front (a quarter of one element's shear-wave "
                             "transit time): mu_M converged in the time step, ~10x more steps"),
+        "front_steps": F(0.0, "implicit: cap the step at front_steps x dt_front (dt_front: a quarter of one element's "
+                         "shear-wave transit time; 0: no cap; resolve_fronts = true is a cap of 1)", 0.0, 64.0),
         "rtol": F(5e-4, "adaptive step tolerance (F_T/F_N may change by rtol·mu_S per step)", 0.0, 1.0,
                   lo_open=True, hi_open=True),
         "friction_tol": F(1e-10, "stick/slip solve tolerance", 0.0, 1e-2, lo_open=True, hi_open=True),

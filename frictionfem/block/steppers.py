@@ -184,6 +184,11 @@ class ImplicitStepper:
             # converged μ_M needs the mesh-scale front dynamics resolved (README, "Accuracy")
             self.dt_max = min(self.dt_max, self.dt_front)
             self.dt_min = min(self.dt_min, 0.5 * self.dt_max)
+        if s.front_steps > 0.0 and s.front_steps * self.dt_front < self.dt_max:
+            # a cap of a few dt_front: on a mesh graded in height, 4 dt_front kept every cycle's μ_M
+            # within 0.3 % of resolve_fronts at the reference point (README, "A mesh graded in height")
+            self.dt_max = s.front_steps * self.dt_front
+            self.dt_min = min(self.dt_min, 0.5 * self.dt_max)
         # seconds: factorisation and condensation per ladder level, back-substitutions, the
         # base solve, every step() call in total (accepted and rejected) and the rejected ones
         self.timing = {"factorise": 0.0, "condense": 0.0, "solve": 0.0, "interface": 0.0,
