@@ -52,7 +52,10 @@ N_SLIP = 6
 PROFILES = ("uniform", "moment")
 DT_MAX_BASE = 0.05        # the model's solver.dt_max
 DT_RULE_PL2 = 0.5         # above this P_ext L^2 the study's dt_max grows with it (dt_max_rule)
-CONV_SLIP = 41            # bulk slips of a convergence run: 40 steady cycles
+CONV_SLIP = 41            # bulk slips of a convergence pilot run: 40 steady cycles
+CONV_SE = 0.002           # target standard error of the relative change (0.2 %): then a change of 0.1 % is
+                          # resolved against the 0.5 % target at 95 % (0.1 + 1.96 x 0.2 <= 0.5)
+CONV_SLIP_MAX = 1000      # cap on the bulk slips of a long convergence run (loading.n_slip_events <= 1000)
 QUICK = {"lengths": (4.0, 8.0), "pl2": (0.6, 1.2, 2.4), "n_nodes": 101, "n_slip": 3, "conv_slip": 21}
 COLLAPSE_VARS = ("F_N", "P_ext", "L/ell_c", "F_N*L", "P_ext*L^2")
 
@@ -252,17 +255,38 @@ def plot(rows, fit_groups, path: Path):
     plt.close(fig)
 
 
-def convergence(profiles, L, pl2s, n_slip, n_nodes, jobs, journal=None, dt_max=None) -> list[dict]:
+def convergence(profiles, L, pl2s, n_slip, n_nodes, jobs, journal=None, dt_max=None,
+                se_target: float | None = CONV_SE, max_slip: int = CONV_SLIP_MAX) -> list[dict]:
     """mu_M_steady at (dx, dt_max) against (dx/2, dt_max/2), both from runs of ``n_slip`` bulk slips
-    (their own, longer than the grid's: the cycle-to-cycle scatter, 4-5 % of mu_M, has to be averaged
-    down before a 0.5 % change can be seen). ``dt_max`` None: the study's rule (:func:`dt_max_rule`)."""
-    pts = []
-    for prof in profiles:
-        for pl2 in pl2s:
-            dt = dt_max if dt_max is not None else dt_max_rule(pl2)
-            pts.append((prof, L, pl2, n_slip, n_nodes, dt))
-            pts.append((prof, L, pl2, n_slip, 2 * (n_nodes - 1) + 1, dt / 2))
+    (their own, longer than the grid's: the cycle-to-cycle scatter, 2-5 % of mu_M, has to be averaged
+    down before a 0.5 % change can be seen). ``dt_max`` None: the study's rule (:func:`dt_max_rule`).
+
+    ``se_target``: where the pilot's standard error of the relative change exceeds it, both runs of that
+    point are repeated with the bulk slips the pilot's cycle scatter says are needed to reach it
+    (se ~ 1/sqrt(cycles)), at most ``max_slip``; the longer runs replace the pilot. None: pilot only."""
+    def points(ns_of):
+        pts = []
+        for prof in profiles:
+            for pl2 in pl2s:
+                dt = dt_max if dt_max is not None else dt_max_rule(pl2)
+                ns = ns_of(prof, pl2)
+                pts.append((prof, L, pl2, ns, n_nodes, dt))
+                pts.append((prof, L, pl2, ns, 2 * (n_nodes - 1) + 1, dt / 2))
+        return pts
+
+    pts = points(lambda prof, pl2: n_slip)
     res = run_grid(pts, jobs, "convergence", journal)
+    if se_target is not None:
+        need = {}
+        for i in range(0, len(pts), 2):
+            br, fr = res[i], res[i + 1]
+            side = max(br["mu_M_steady_stderr"] ** 2 * (br["n_cycles"] - 1),
+                       fr["mu_M_steady_stderr"] ** 2 * (fr["n_cycles"] - 1)) / br["mu_M_steady"] ** 2
+            cyc = math.ceil(2.0 * side / se_target ** 2)        # cycles per run for se(rel) = se_target
+            need[(pts[i][0], pts[i][2])] = n_slip if cyc + 1 <= n_slip else min(max_slip, cyc + 1)
+        if any(v > n_slip for v in need.values()):
+            pts = points(lambda prof, pl2: need[(prof, pl2)])
+            res = run_grid(pts, jobs, "convergence (long runs)", journal)
     out = []
     for i in range(0, len(pts), 2):
         br, fr = res[i], res[i + 1]
@@ -271,9 +295,10 @@ def convergence(profiles, L, pl2s, n_slip, n_nodes, jobs, journal=None, dt_max=N
         rel_se = math.hypot(br["mu_M_steady_stderr"], fr["mu_M_steady_stderr"]) / m0
         side = lambda r: {"n_nodes": r["n_nodes"], "dt_max": r["dt_max"], "n_cycles": r["n_cycles"],  # noqa: E731
                           "mu_M_steady": r["mu_M_steady"], "stderr": r["mu_M_steady_stderr"],
-                          "mu_M_first": r["mu_M_first"]}
+                          "mu_M_first": r["mu_M_first"], "wall_s": r["wall_s"]}
         out.append({"profile": pts[i][0], "L": L, "P_ext": br["P_ext"], "F_N": br["F_N"], "P_ext_L2": br["P_ext_L2"],
-                    "coarse": side(br), "fine": side(fr), "rel_change": rel, "rel_change_stderr": rel_se,
+                    "n_slip": pts[i][3], "coarse": side(br), "fine": side(fr), "rel_change": rel,
+                    "rel_change_stderr": rel_se,
                     "first_rel_change": (fr["mu_M_first"] - br["mu_M_first"]) / br["mu_M_first"],
                     "within_0.5%": bool(abs(rel) <= 0.005), "verdict": _verdict(rel, rel_se)})
     return out
@@ -317,6 +342,34 @@ def route_table(rows) -> list[dict]:
     return out
 
 
+def _resolution_check(a, Ls, pl2s, nn, t0):
+    """Run (or, with --analyse, re-read) the resolution check, write convergence.json, print it."""
+    # resolution: halve dx and dt_max at two loads of the middle length (quick: one load), runs of
+    # CONV_SLIP slips (their own: the grid's 5 cycles cannot resolve 0.5 %)
+    Lc = Ls[len(Ls) // 2] if not a.quick else Ls[0]
+    cl = (pl2s[0],) if a.quick else (pl2s[len(pl2s) // 2], pl2s[-1])
+    if a.analyse:
+        conv = json.loads((a.out / "convergence.json").read_text()) if (a.out / "convergence.json").is_file() else []
+    else:
+        conv = convergence(("uniform",) if a.quick else PROFILES, Lc, cl, QUICK["conv_slip"] if a.quick else CONV_SLIP,
+                           nn, a.jobs, a.out / "rows.jsonl", a.dt_max,
+                           se_target=None if (a.quick or a.conv_se <= 0) else a.conv_se)
+    (a.out / "convergence.json").write_text(json.dumps(conv, indent=1) + "\n")
+    print("\nresolution: mu_M_steady at (dx, dt_max) and at (dx/2, dt_max/2), mean +- s.e. of the steady cycles:")
+    for c in conv:
+        print(f"  {c['profile']:8s} L={c['L']:g} P_ext={c['P_ext']:.4g}: {c['coarse']['mu_M_steady']:.5f} "
+              f"(+-{c['coarse']['stderr']:.5f}, {c['coarse']['n_cycles'] - 1} cycles, {c['coarse']['n_nodes']} nodes, "
+              f"dt_max {c['coarse']['dt_max']:g}) -> {c['fine']['mu_M_steady']:.5f} (+-{c['fine']['stderr']:.5f}, "
+              f"{c['fine']['n_cycles'] - 1} cycles, {c['fine']['n_nodes']} nodes, dt_max {c['fine']['dt_max']:g}): "
+              f"change {c['rel_change'] * 100:+.2f} +- {c['rel_change_stderr'] * 100:.2f} %: {c['verdict']}; "
+              f"first cycle {c['first_rel_change'] * 100:+.2f} %")
+    if conv:
+        pc = pooled_change(conv)
+        print(f"  pooled ({pc['n_points']} points, inverse-variance mean): change {pc['rel_change'] * 100:+.2f} +- "
+              f"{pc['rel_change_stderr'] * 100:.2f} %: {pc['verdict']}")
+    return conv
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--out", type=Path, required=True)
@@ -327,7 +380,15 @@ def main(argv=None):
                     help="one solver.dt_max at every load (default: the rule dt_max_rule, 0.05 up to P_ext L^2 = 0.5)")
     ap.add_argument("--analyse", action="store_true",
                     help="no runs: re-read --out/results.csv, recompute the theory columns, fits, collapse, figure")
+    ap.add_argument("--conv-se", type=float, default=CONV_SE,
+                    help=f"target standard error of the resolution check's relative change (default {CONV_SE}: "
+                         f"longer runs where the {CONV_SLIP}-slip pilot does not reach it, at most {CONV_SLIP_MAX} "
+                         "slips; 0: the pilot only; --quick: the pilot only)")
+    ap.add_argument("--convergence-only", action="store_true",
+                    help="run only the resolution check (no grid, fits or figure); writes convergence.json")
     a = ap.parse_args(argv)
+    if a.conv_se < 0 or a.conv_se >= 0.05:
+        ap.error(f"--conv-se must be in [0, 0.05), got {a.conv_se}")
     a.out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     if a.quick:
@@ -336,6 +397,9 @@ def main(argv=None):
         Ls, pl2s, nn, ns = LENGTHS, PL2, N_NODES, N_SLIP
     if a.lengths:
         Ls = tuple(a.lengths)
+    if a.convergence_only:
+        _resolution_check(a, Ls, pl2s, nn, t0)
+        return 0
     if a.analyse:
         rows = read_rows(a.out / "results.csv")
         for r in rows:
@@ -397,28 +461,7 @@ def main(argv=None):
                 rc = np.array([e["eff_over_ell_c"] for e in q])
                 print(f"  {prof:8s} L={L:4g}: ell_eff/ell_airy {ra.min():.3f}-{ra.max():.3f} (mean {ra.mean():.3f}); "
                       f"ell_eff/ell_c {rc.min():.3f}-{rc.max():.3f} (mean {rc.mean():.3f}); n = {len(q)}")
-    # resolution: halve dx and dt_max at two loads of the middle length (quick: one load), runs of
-    # CONV_SLIP slips (their own: the grid's 5 cycles cannot resolve 0.5 %)
-    Lc = Ls[len(Ls) // 2] if not a.quick else Ls[0]
-    cl = (pl2s[0],) if a.quick else (pl2s[len(pl2s) // 2], pl2s[-1])
-    if a.analyse:
-        conv = json.loads((a.out / "convergence.json").read_text()) if (a.out / "convergence.json").is_file() else []
-    else:
-        conv = convergence(("uniform",) if a.quick else PROFILES, Lc, cl, QUICK["conv_slip"] if a.quick else CONV_SLIP,
-                           nn, a.jobs, a.out / "rows.jsonl", a.dt_max)
-    (a.out / "convergence.json").write_text(json.dumps(conv, indent=1) + "\n")
-    print("\nresolution: mu_M_steady at (dx, dt_max) and at (dx/2, dt_max/2), mean +- s.e. of the steady cycles:")
-    for c in conv:
-        print(f"  {c['profile']:8s} L={c['L']:g} P_ext={c['P_ext']:.4g}: {c['coarse']['mu_M_steady']:.5f} "
-              f"(+-{c['coarse']['stderr']:.5f}, {c['coarse']['n_cycles'] - 1} cycles, {c['coarse']['n_nodes']} nodes, "
-              f"dt_max {c['coarse']['dt_max']:g}) -> {c['fine']['mu_M_steady']:.5f} (+-{c['fine']['stderr']:.5f}, "
-              f"{c['fine']['n_cycles'] - 1} cycles, {c['fine']['n_nodes']} nodes, dt_max {c['fine']['dt_max']:g}): "
-              f"change {c['rel_change'] * 100:+.2f} +- {c['rel_change_stderr'] * 100:.2f} %: {c['verdict']}; "
-              f"first cycle {c['first_rel_change'] * 100:+.2f} %")
-    if conv:
-        pc = pooled_change(conv)
-        print(f"  pooled ({pc['n_points']} points, inverse-variance mean): change {pc['rel_change'] * 100:+.2f} +- "
-              f"{pc['rel_change_stderr'] * 100:.2f} %: {pc['verdict']}")
+    _resolution_check(a, Ls, pl2s, nn, t0)
     print(f"\nwrote {a.out}: results.csv, law_oned.png, fits.json, collapse.json, convergence.json "
           f"({time.perf_counter() - t0:.0f} s)")
 
