@@ -90,7 +90,8 @@ KEYS = {
                       "elements along x and in the base layer stay element_size)", 1.0, 1.5),
         "z_fine": F(0.3, "graded mesh: height of the base layer meshed uniformly at element_size, in H", 0.0,
                     lo_open=True, allowed="geometry.h + geometry.rod_band <= z_fine <= geometry.H when z_growth > 1"),
-        "max_aspect": F(8.0, "graded mesh: largest element height, in units of element_size", 1.0),
+        "max_aspect": F(8.0, "graded mesh: largest nominal element height, in units of element_size (the rows above "
+                        "z_fine are then rescaled together to end at H, by at most 1.5x)", 1.0),
     },
     "solver": {
         "integrator": S("implicit", "time integrator", ("implicit", "explicit")),
