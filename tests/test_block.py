@@ -29,14 +29,20 @@ def cfg_of(*sets):
 # 1. exact uniform stress state
 
 
+@pytest.mark.parametrize("mesh", [{"element_size": 0.125},
+                                  {"element_size": 0.05, "z_growth": 1.25, "z_fine": 0.3, "max_aspect": 6.0}],
+                         ids=["uniform", "graded"])
 @pytest.mark.parametrize("plane", ["strain", "stress"])
-def test_uniform_pressure_frictionless_base_is_exact(plane):
-    """A block on a frictionless base under top pressure P: σ_zz = −P, σ_xx = σ_xz = 0 and a
-    linear lateral expansion u_x = ε_xx (x − x₀), reproduced by Q1 elements to round-off."""
+def test_uniform_pressure_frictionless_base_is_exact(plane, mesh):
+    """A block on a frictionless base under top pressure P: σ_zz = −P, σ_xx = σ_xz = 0, a linear
+    lateral expansion u_x = ε_xx (x − x₀) and u_z = ε_zz z, reproduced by Q1 elements to round-off
+    on any rectangular mesh (on the mesh graded in height too: a patch test of the grading)."""
     P = 0.006
-    cfg = validate({"geometry": {"L": 3.0, "H": 1.0}, "mesh": {"element_size": 0.125},
+    cfg = validate({"geometry": {"L": 3.0, "H": 1.0}, "mesh": mesh,
                     "material": {"plane": plane, "nu": 0.3, "E": 2.0}})
     ops = build_operators(cfg)
+    if "z_growth" in mesh:
+        assert ops.nz < 20                      # graded: fewer rows than the 20 of a uniform H/20 mesh
     n = ops.ndof
     f = P * ops.f_top
     fixed = np.concatenate([ops.base_z, ops.fixed_z_extra, ops.base_x[:1]])  # one x-DOF: no rigid drift
@@ -54,6 +60,8 @@ def test_uniform_pressure_frictionless_base_is_exact(plane):
     x0 = ops.base_xcoord[0]
     ux = ops.nodal(u)[:, 0]
     assert np.max(np.abs(ux - exx * (x - x0))) < 1e-9 * exx * 3.0
+    ezz = -(1 - nu ** 2) * P / E if plane == "strain" else -P / E
+    assert np.max(np.abs(ops.nodal(u)[:, 1] - ezz * ops.mesh.p[1])) < 1e-9 * abs(ezz)
 
 
 # ---------------------------------------------------------------------------------------

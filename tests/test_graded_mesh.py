@@ -5,10 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import scipy.sparse.linalg as spla
 
 from frictionfem.block.config import validate
-from frictionfem.block.operators import build_operators, stresses, z_nodes
+from frictionfem.block.operators import build_operators, z_nodes
 from frictionfem.block.steppers import ImplicitStepper, Loading
 from frictionfem.schema import ConfigError
 
@@ -40,33 +39,8 @@ def test_z_nodes_graded(es, z_fine, growth, aspect):
     assert z.size - 1 < int(round(1.0 / es))                             # fewer rows than uniform
 
 
-@pytest.mark.parametrize("plane", ["strain", "stress"])
-def test_uniform_pressure_frictionless_base_is_exact_on_a_graded_mesh(plane):
-    """Top pressure P on a frictionless base: σ_zz = −P, σ_xx = σ_xz = 0 and u_x = ε_xx (x − x₀),
-    which Q1 elements reproduce to round-off on any rectangular mesh (a patch test of the grading)."""
-    P = 0.006
-    cfg = validate({"geometry": {"L": 3.0, "H": 1.0}, "mesh": {"element_size": 0.05, **GRADED},
-                    "material": {"plane": plane, "nu": 0.3, "E": 2.0}})
-    ops = build_operators(cfg)
-    assert ops.nz < 20
-    n = ops.ndof
-    f = P * ops.f_top
-    fixed = np.concatenate([ops.base_z, ops.fixed_z_extra, ops.base_x[:1]])
-    free = np.setdiff1d(np.arange(n), fixed)
-    u = np.zeros(n)
-    K = ops.K.tocsr()
-    u[free] = spla.spsolve(K[free][:, free].tocsc(), f[free])
-    st = stresses(ops, u, None, cfg)
-    assert np.max(np.abs(st["szz"] + P)) < 1e-9 * P
-    assert np.max(np.abs(st["sxx"])) < 1e-9 * P
-    assert np.max(np.abs(st["sxz"])) < 1e-9 * P
-    E, nu = 2.0, 0.3
-    exx = nu * (1 + nu) * P / E if plane == "strain" else nu * P / E
-    ux = ops.nodal(u)[:, 0]
-    assert np.max(np.abs(ux - exx * (ops.mesh.p[0] - ops.base_xcoord[0]))) < 1e-9 * exx * 3.0
-    uz = ops.nodal(u)[:, 1]
-    ezz = -(1 - nu ** 2) * P / E if plane == "strain" else -P / E
-    assert np.max(np.abs(uz - ezz * ops.mesh.p[1])) < 1e-9 * abs(ezz)
+# the exact uniform-pressure solution on the graded mesh (a patch test of the grading) is
+# tests/test_block.py::test_uniform_pressure_frictionless_base_is_exact[graded]
 
 
 def test_graded_mesh_keeps_the_base_the_rod_the_mass_and_the_load():
