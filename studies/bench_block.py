@@ -19,7 +19,7 @@ d    peak memory (resident set) of a run at L/H = 16, H/40 to its first bulk sli
      fresh process (target < 2 GB).
 g    the graded mesh (``mesh.z_growth``): the reference geometry (L/H = 4, H/40; ``--L 16`` for
      L/H = 16) to its first bulk slip with ``solver.resolve_fronts = true``, on the uniform mesh and
-     graded above z = 0.2 H by 1.3 a row (``GRADED``), back to back: μ_M_first of each, their
+     graded above z = 0.2 H by 1.3 a row (``graded_mesh.GRADED``), back to back: μ_M_first of each, their
      difference, DOFs, steps, wall times and the speed ratio (not in the default set).
 p    the case of a with the explicit scheme at the step the published runs used (Δt = 1e-6,
      PHYSICS.md), run in full, not projected: wall time, μ_M_first and the ratio to the
@@ -260,11 +260,10 @@ def bench_d(quick):
     return d["rss_mb"]
 
 
-GRADED = ["mesh.z_growth=1.3", "mesh.z_fine=0.2", "mesh.max_aspect=8"]
-
-
 def bench_g(quick, L=4.0):
     """Uniform against graded mesh, both with resolve_fronts, to the first bulk slip."""
+    sys.path.insert(0, str(ROOT / "studies"))
+    from graded_mesh import GRADED          # the one home of the measured grading
     es = 0.1 if quick else 0.025
     base = [f"geometry.L={L!r}", f"mesh.element_size={es}", "loading.n_slip_events=1", "solver.resolve_fronts=true"]
     print(f"g. graded mesh against uniform, L/H = {L:g}, H/{round(1 / es)}, resolve_fronts, first bulk slip")
