@@ -293,6 +293,50 @@ def test_ml_fitter_error_is_the_scatter_and_auto_cutoff_finds_the_tail():
     assert abs(f["beta"] - 1.5) < 0.05
 
 
+@pytest.mark.parametrize("s_max", [None, 30.0])
+def test_bootstrap_interval_of_beta_covers_the_true_exponent_at_its_level(s_max):
+    """Coverage against the exact law: 95 % bootstrap intervals from 200 independent samples of 60 events
+    drawn from P(S) ∝ S^-1.5 must contain 1.5 in 88–99 % of the cases (binomial sd 1.5 %).  An interval
+    from the wrong spread (e.g. err/√n) or from a biased refit misses this."""
+    rng = np.random.default_rng(7)
+    hits, width = 0, []
+    reps = 200 if s_max is None else 60
+    for _ in range(reps):
+        S = np.concatenate([E.power_law_sample(60, 1.5, 1.0, s_max, rng), rng.random(20) * 0.99 + 0.005])
+        f = E.bootstrap_power_law(S, 1.0, s_max, n_boot=400 if s_max is None else 150, seed=int(rng.integers(1 << 30)))
+        assert f["n"] == 60 and f["n_boot_ok"] == f["n_boot"]
+        lo, hi = f["ci"]
+        assert lo < f["beta"] < hi
+        hits += lo <= 1.5 <= hi
+        width.append(hi - lo)
+    cover = hits / reps
+    assert (0.88 if s_max is None else 0.85) <= cover <= 0.99, cover
+    # the width agrees with the asymptotic error 2·1.96·(β−1)/√n (untruncated)
+    if s_max is None:
+        assert np.median(width) == pytest.approx(2 * 1.96 * 0.5 / math.sqrt(60), rel=0.15)
+
+
+def test_exact_interval_of_beta_covers_at_its_level_on_short_tails():
+    """The χ² interval (2(β−1)Σ ln(S/s_min) ~ χ²(2n)) is exact: 95 % coverage at n = 10 over 1000 samples
+    (binomial sd 0.7 %), where the percentile bootstrap covers about 85 %."""
+    rng = np.random.default_rng(11)
+    hits = 0
+    for _ in range(1000):
+        f = E.bootstrap_power_law(E.power_law_sample(10, 1.5, 1.0, None, rng), 1.0, n_boot=1, min_tail=10)
+        hits += f["ci_exact"][0] <= 1.5 <= f["ci_exact"][1]
+    assert 0.93 <= hits / 1000 <= 0.97
+
+
+def test_bootstrap_refuses_bad_arguments_and_too_short_tails():
+    S = E.power_law_sample(30, 1.5, 1.0, None, 1)
+    with pytest.raises(ValueError, match="level"):
+        E.bootstrap_power_law(S, 1.0, level=1.0)
+    with pytest.raises(ValueError, match="n_boot"):
+        E.bootstrap_power_law(S, 1.0, n_boot=0)
+    with pytest.raises(ValueError, match="min_tail"):
+        E.bootstrap_power_law(S, 1.0, min_tail=40)
+
+
 def test_event_detection_on_a_sawtooth_with_noise_below_threshold():
     """Linear loading at rate 1 for 10 time units, instantaneous drops of known sizes, plus a ±0.004
     ripple: with δ = 0.05 the events are exactly the drops; the plate slip is ΔF/k for X = vt − F/k."""

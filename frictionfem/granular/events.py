@@ -10,6 +10,8 @@
   truncated at s_max): the closed form β̂ = 1 + n/Σ ln(S_i/s_min) with σ = (β̂ − 1)/√n (Clauset, Shalizi &
   Newman, SIAM Rev. 51, 661 (2009), eqs. 3.1, 3.2), or the numerical maximum of the truncated likelihood
   with σ from its curvature; s_min may be chosen by minimising the Kolmogorov–Smirnov distance.
+* :func:`bootstrap_power_law` — the same fit at a fixed s_min with a bootstrap percentile confidence interval
+  of β′ (the events at or above s_min resampled with replacement).
 * :func:`friction_averages` — the time-averaged friction force and the mean maximum friction force
   (the force at the onset of the slips, by default of those that end a stick).
 * :func:`stick_fraction` — the fraction of the time the plate is at rest (|V| < tol·v); with the plate
@@ -24,7 +26,7 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["turning_points", "find_events", "log_binned_pdf", "fit_power_law", "power_law_sample",
+__all__ = ["turning_points", "find_events", "log_binned_pdf", "fit_power_law", "bootstrap_power_law", "power_law_sample",
            "friction_averages", "stick_fraction", "rest_mask", "STICK_TOL"]
 
 #: the plate is "at rest" while |V| < STICK_TOL · v (v the drive velocity)
@@ -267,6 +269,62 @@ def fit_power_law(S, s_min: float | str | None = None, s_max: float | None = Non
         raise ValueError(f"{x.size} samples at or above s_min = {c:.4g}, fewer than min_tail = {max(2, min_tail)}")
     b, e = _fit_fixed(x, c, s_max)
     return {"beta": b, "err": e, "n": int(x.size), "s_min": c, "s_max": s_max, "ks": _ks_distance(x, b, c, s_max)}
+
+
+
+def bootstrap_power_law(S, s_min: float, s_max: float | None = None, min_tail: int = 10, n_boot: int = 2000,
+                        level: float = 0.95, seed: int = 0, keep_samples: bool = False) -> dict:
+    """:func:`fit_power_law` at a fixed ``s_min`` with a bootstrap confidence interval of β′.
+
+    The n samples at or above s_min (and ≤ s_max) are resampled with replacement ``n_boot`` times
+    (``numpy.random.default_rng(seed)``) and refitted at the same s_min; ``ci`` is the
+    ``level`` percentile interval of the refits and ``boot_se`` their standard deviation.  Without s_max
+    the refit is the closed form 1 + n/Σ ln(S_i/s_min) (vectorised); a resample whose samples all equal
+    s_min has no exponent and is left out (``n_boot_ok`` counts the others).  Fewer than ``min_tail``
+    samples: ValueError, as :func:`fit_power_law`.  Returns the fit's keys plus ``ci``, ``boot_se``,
+    ``n_boot``, ``n_boot_ok``, ``level`` (and ``samples``, the refitted β′ themselves, with ``keep_samples``).
+
+    Without s_max it also gives ``ci_exact``, the exact interval of a pure power-law tail:
+    2(β′ − 1)Σ ln(S_i/s_min) is χ² with 2n degrees of freedom, whatever n.  The percentile bootstrap
+    covers less than its level on short tails (measured for P(S) ∝ S^−1.5, 400 samples each: 0.85 at
+    n = 10, 0.88 at 20, 0.90 at 40, 0.945 at 60), the exact interval assumes the law; use both.
+    """
+    if not 0.0 < level < 1.0:
+        raise ValueError(f"level must be in (0, 1), got {level!r}")
+    if n_boot < 1:
+        raise ValueError(f"n_boot must be >= 1, got {n_boot!r}")
+    fit = fit_power_law(S, float(s_min), s_max, min_tail)
+    S = np.asarray(S, float)
+    S = S[np.isfinite(S) & (S > 0)]
+    if s_max is not None:
+        S = S[S <= s_max]
+    x = S[S >= fit["s_min"]]
+    n = x.size
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(0, n, size=(n_boot, n))
+    if s_max is None:
+        L = np.log(x / fit["s_min"])[idx].sum(axis=1)
+        ok = L > 0
+        betas = 1.0 + n / L[ok]
+    else:
+        out = []
+        for row in idx:
+            try:
+                out.append(_fit_fixed(x[row], fit["s_min"], s_max)[0])
+            except ValueError:
+                pass
+        betas = np.asarray(out, float)
+    q = 0.5 * (1.0 - level)
+    ci = [float(np.quantile(betas, q)), float(np.quantile(betas, 1.0 - q))] if betas.size else [math.nan, math.nan]
+    out = {**fit, "ci": ci, "boot_se": float(betas.std(ddof=1)) if betas.size > 1 else math.nan,
+           "n_boot": int(n_boot), "n_boot_ok": int(betas.size), "level": float(level)}
+    if s_max is None:
+        from scipy.stats import chi2
+        L = float(np.sum(np.log(x / fit["s_min"])))
+        out["ci_exact"] = [float(1.0 + chi2.ppf(q, 2 * n) / (2 * L)), float(1.0 + chi2.ppf(1.0 - q, 2 * n) / (2 * L))]
+    if keep_samples:
+        out["samples"] = betas
+    return out
 
 
 def power_law_sample(n: int, beta: float, s_min: float, s_max: float | None = None, rng=None) -> np.ndarray:
