@@ -27,6 +27,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 from typing import Any, Sequence
@@ -602,6 +603,23 @@ def plot_fit(fit: dict, path: Path) -> Path:
     return path
 
 
+def _refuse_shear_sweep(p: Path, columns: list[str], x: str) -> None:
+    """A kind = "shear" sweep has no F_N and no mu_M: say what analyses it instead of a bare unknown column."""
+    sj = p.parent / "sweep.json"
+    kind = None
+    if sj.is_file():
+        try:
+            kind = json.loads(sj.read_text(encoding="utf-8")).get("kind")
+        except (OSError, ValueError):
+            kind = None
+    if kind == "shear" and x not in columns:
+        raise FitError(f"{p} is a kind = 'shear' sweep (the granular layer): it has no {x!r} column, and fit's "
+                       f"default fits mu_M - mu_K = C F_N^a of block and 1D sweeps.  Analyse it with "
+                       f"'python studies/granular_scans.py {p.parent}' (beta' with bootstrap CIs, F against W "
+                       f"and v, the talk's claims), or fit a column of it explicitly, e.g. "
+                       f"--x W --y F_mean --y0 free --by none --ell none")
+
+
 def fit_results(results: str | Path, out: str | Path | None = None, **kw) -> dict:
     """Fit a results.csv; writes ``fit.json`` and ``fit.png`` into ``out`` (default: next to the csv).
 
@@ -635,6 +653,7 @@ def fit_results(results: str | Path, out: str | Path | None = None, **kw) -> dic
     rows = read_results(p)
     if not rows:
         raise FitError(f"{p}: no rows (header only?)")
+    _refuse_shear_sweep(p, list(rows[0]), kw.get("x", "F_N"))
     if kw.get("by", "auto") == "auto" and kw.get("varied") is None:
         kw["varied"], kw["varied_source"] = varied_keys(list(rows[0]), p.parent / "sweep.json")
     fit = fit_rows(rows, **kw)

@@ -75,9 +75,33 @@ def quick_sweep(name: str) -> dict:
     return {"base": str(ROOT / data["base"]), "kind": kind, "set": fixed, "grid": grid}
 
 
+#: shipped kind = "shear" sweeps: no F_N, no mu_M; fit refuses them with a pointer to their analysis
+#: (studies/granular_scans.py, whose quick mode tests/test_granular_scans.py runs)
+SHIPPED_SHEAR = ["sweep_shear_talk.toml"]
+
+
 def test_every_shipped_sweep_is_covered():
-    """A sweep file added to models/ without a quick fit test here fails."""
-    assert sorted(SHIPPED) == sorted(p.name for p in (ROOT / "models").glob("sweep_*.toml"))
+    """A sweep file added to models/ without a quick fit test here (or, for a shear sweep, the check
+    below) fails."""
+    assert sorted(SHIPPED + SHIPPED_SHEAR) == sorted(p.name for p in (ROOT / "models").glob("sweep_*.toml"))
+    for name in SHIPPED_SHEAR:
+        assert load_sweep(ROOT / "models" / name).kind == "shear"
+
+
+def test_fit_on_a_shear_sweep_says_what_analyses_it(tmp_path):
+    """No options on a kind = "shear" results.csv: exit 2 before any fit, naming the missing column and
+    the study that analyses it; with explicit columns it fits."""
+    W = [0.5, 1.5, 2.5, 3.5]
+    write_csv_atomic(tmp_path / "results.csv", {"plate.W": W, "W": W, "F_mean": [0.1 + 0.3 * w for w in W],
+                                                "status": ["ok"] * 4})
+    (tmp_path / "sweep.json").write_text(json.dumps({"kind": "shear", "varied": ["plate.W"]}), encoding="utf-8")
+    r = runner.invoke(app, ["fit", str(tmp_path / "results.csv")])
+    assert r.exit_code == 2
+    assert "kind = 'shear'" in r.output and "'F_N'" in r.output and "studies/granular_scans.py" in r.output
+    assert not (tmp_path / "fit.json").exists()
+    r = runner.invoke(app, ["fit", str(tmp_path / "results.csv"), "--x", "W", "--y", "F_mean", "--y0", "0",
+                            "--by", "none", "--ell", "none"])
+    assert r.exit_code == 0, r.output
 
 
 def expected_front(rows, groups_key, x="F_N", y="mu_M_steady"):
