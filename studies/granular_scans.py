@@ -20,9 +20,11 @@ default 400; docs/granular_shear.md), v as it is.  Points with the same (k, W, v
   assumption of a pure power law decides a verdict alone.
 * **Scans**: the k scan is W = 4.5 at the k/W scans' velocity (the v with the most points), the W scan
   k = 0.05 at that velocity, the v scan k = 0.05, W = 4.5 (talk units).
-* **F̄(W)**: least squares F̄ = a + bW over the runs of the W scan (one point per packing, so the scatter
-  between packings sets the error), 95 % CIs from Student's t; **F̄(v)**: F̄ against log₁₀ v over the runs
-  of the v scan, the slope with its 95 % CI.
+* **F̄(W)**: least squares F̄ = a + bW over the runs of the W scan (one point per packing), 95 % CIs: the
+  union of Student's t from the residuals and the interval the runs' own 10-block errors of F̄ give
+  (:func:`line_ci`); **F̄(v)**: F̄ against log₁₀ v over the runs of the v scan, the slope with the same
+  kind of 95 % CI.  Also μ_eff = F̄/W per W (a rate-dependent μ(I) at fixed v bends F̄(W) and shows up
+  as an offset of the line).
 * **Verdict** (written to ``verdict.json`` and ``verdict.md``), claim by claim:
   1. *β′ → 1.5 as v falls, as k falls, as W rises.*  d = |β′(end) − 1.5| − |β′(start) − 1.5| between the
      scan's fitted points nearest its two ends (end = slow v, soft k, large W), with a 95 % CI: the union
@@ -175,8 +177,14 @@ def scan_of(groups: list[dict]) -> dict[str, list[dict]]:
 
 
 # ----------------------------------------------------------------------------- fits and verdicts
-def line_ci(x, y, level=0.95) -> dict:
-    """Least squares y = a + b x with Student-t CIs of a and b (n − 2 degrees of freedom)."""
+def line_ci(x, y, err=None, level=0.95) -> dict:
+    """Least squares y = a + b x with CIs of a and b.
+
+    The CI is Student's t with the residual scatter (n − 2 degrees of freedom).  With ``err`` (each
+    point's own standard error, e.g. a run's 10-block error of F̄) it is the union of that interval and
+    the one the errors alone give (normal, propagated through the same least squares): with few points
+    the residuals can scatter less than the points' own errors by chance, and then the latter decide.
+    """
     from scipy import stats
     x, y = np.asarray(x, float), np.asarray(y, float)
     n = x.size
@@ -186,12 +194,22 @@ def line_ci(x, y, level=0.95) -> dict:
     coef, *_ = np.linalg.lstsq(X, y, rcond=None)
     r = y - X @ coef
     s2 = float(r @ r) / (n - 2)
-    cov = s2 * np.linalg.inv(X.T @ X)
+    XtXi = np.linalg.inv(X.T @ X)
     t = stats.t.ppf(0.5 + level / 2, n - 2)
-    se = np.sqrt(np.diag(cov))
-    return {"n": int(n), "a": float(coef[0]), "b": float(coef[1]), "a_se": float(se[0]), "b_se": float(se[1]),
-            "a_ci": [float(coef[0] - t * se[0]), float(coef[0] + t * se[0])],
-            "b_ci": [float(coef[1] - t * se[1]), float(coef[1] + t * se[1])], "dof": int(n - 2)}
+    se = np.sqrt(np.diag(s2 * XtXi))
+    half = t * se
+    out = {"n": int(n), "a": float(coef[0]), "b": float(coef[1]), "a_se": float(se[0]), "b_se": float(se[1]),
+           "dof": int(n - 2)}
+    if err is not None:
+        e = np.asarray(err, float)
+        if np.all(np.isfinite(e)):
+            A = XtXi @ X.T                                   # coef = A y: cov = A diag(e²) Aᵀ
+            se_e = np.sqrt(np.diag(A @ np.diag(e ** 2) @ A.T))
+            out["a_se_points"], out["b_se_points"] = float(se_e[0]), float(se_e[1])
+            half = np.maximum(half, stats.norm.ppf(0.5 + level / 2) * se_e)
+    out["a_ci"] = [float(coef[0] - half[0]), float(coef[0] + half[0])]
+    out["b_ci"] = [float(coef[1] - half[1]), float(coef[1] + half[1])]
+    return out
 
 
 def _axis(name, x):
@@ -423,13 +441,13 @@ def _ci_only(ci, nd=2):
 
 
 def verdict_md(scans, verdicts, costs, groups, v_kw, wall) -> str:
-    L = ["| k | W | v | runs | drive (ℓ₀) | events | ≥ s_min | β′(ΔF) [bootstrap 95 %] | exact 95 % | β′(ΔX) [bootstrap 95 %] | F̄ | stick |",
-         "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    L = ["| k | W | v | runs | drive (ℓ₀) | events | ≥ s_min | β′(ΔF) [bootstrap 95 %] | exact 95 % | β′(ΔX) [bootstrap 95 %] | F̄ | F̄/W | stick |",
+         "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for g in groups:
         L.append(f"| {g['k']:g} | {g['W']:g} | {g['v']:g} | {g['n_runs']} | {g['drive']:.0f} | {g['n_events']} | "
                  f"{g['n_tail_F']} | {_fmt_ci(g['beta_F'], g['beta_F_ci'])} | {_ci_only(g['beta_F_ci_exact']) if g['beta_F'] is not None else '—'} | "
                  f"{_fmt_ci(g['beta_X'], g['beta_X_ci'])} | "
-                 f"{g['F_mean']:.3f} ± {g['F_mean_err']:.3f} | {g['stick_fraction']:.2f} |")
+                 f"{g['F_mean']:.3f} ± {g['F_mean_err']:.3f} | {g['F_mean'] / g['W']:.3f} | {g['stick_fraction']:.2f} |")
     L += ["", "| claim | verdict | evidence |", "|---|---|---|"]
     for key in ("beta_v", "beta_k", "beta_W", "offset", "F_v"):
         vd = verdicts[key]
@@ -465,10 +483,11 @@ def analyse_sweep(sweep_dir: Path, out: Path, talk_length: float, n_boot: int) -
     scans, v_kw = scan_of(groups)
     verdicts = {f"beta_{n}": beta_verdict(n, scans[n]) for n in ("v", "k", "W")}
     runsW = [p for g in scans["W"] for p in g["runs"]]
-    fitW = line_ci([p["W"] for p in runsW], [p["F_mean"] for p in runsW])
+    fitW = line_ci([p["W"] for p in runsW], [p["F_mean"] for p in runsW], [p["F_mean_sem"] for p in runsW])
     verdicts["offset"] = offset_verdict(fitW, max([p["W"] for p in runsW], default=math.nan))
     runsv = [p for g in scans["v"] for p in g["runs"]]
-    fitv = line_ci(np.log10([p["v"] for p in runsv]) if runsv else [], [p["F_mean"] for p in runsv])
+    fitv = line_ci(np.log10([p["v"] for p in runsv]) if runsv else [], [p["F_mean"] for p in runsv],
+                   [p["F_mean_sem"] for p in runsv])
     verdicts["F_v"] = slope_verdict(fitv, float(np.mean([p["F_mean"] for p in runsv])) if runsv else math.nan)
     costs = {}
     for key in ("beta_v", "beta_k", "beta_W"):

@@ -146,3 +146,15 @@ def test_bad_arguments_are_refused():
         res = subprocess.run([sys.executable, str(ROOT / "studies" / "granular_scans.py"), *extra],
                              capture_output=True, text=True, timeout=60, cwd=ROOT)
         assert res.returncode == 2
+
+
+def test_line_ci_uses_the_points_own_errors_when_the_residuals_vanish():
+    """Three points exactly on a line (zero residuals) but each with error 0.05: the slope's CI is the
+    propagated ±1.96·0.05·√(1/Σ(x−x̄)²), not a zero-width interval."""
+    x = np.array([0.0, 1.0, 2.0])
+    f = G.line_ci(x, 1.0 + 0.1 * x, [0.05, 0.05, 0.05])
+    half = 0.5 * (f["b_ci"][1] - f["b_ci"][0])
+    assert half == pytest.approx(1.959964 * 0.05 / np.sqrt(2.0), rel=1e-6)
+    assert G.slope_verdict(f, 1.0)["verdict"] == "reproduced"
+    f0 = G.line_ci(x, 1.0 + 0.1 * x)
+    assert f0["b_ci"][1] - f0["b_ci"][0] < 1e-9
