@@ -306,8 +306,10 @@ def cost_to_settle(g: dict, target=TARGET_EVENTS) -> dict:
     drive = target / per_d
     steps = drive / g["v"] / g["dt"]
     core_h = steps * g["n_free"] / g["rate"] / 3600.0
+    more = max(drive - g["drive"], 0.0)
     return {"k": g["k"], "W": g["W"], "v": g["v"], "tail_events": g["n_tail_F"], "drive_done": g["drive"],
-            "drive_needed": float(drive), "steps": float(steps), "core_hours": float(core_h), "note": bound}
+            "drive_needed": float(drive), "steps": float(steps), "core_hours": float(core_h),
+            "core_hours_more": float(core_h * more / drive), "note": bound}
 
 
 # ----------------------------------------------------------------------------- figures
@@ -467,11 +469,12 @@ def verdict_md(scans, verdicts, costs, groups, v_kw, wall) -> str:
                   + vd["reason"]) if np.isfinite(vd["b"]) else vd["reason"]
         L.append(f"| {vd['claim']} | **{vd['verdict']}** | {ev} |")
     L += ["", f"Cost to settle (100 events at or above s_min per point, at the measured rates):", "",
-          "| claim | k | W | v | events ≥ s_min so far | drive done | drive needed | core-hours |", "|---|---|---|---|---|---|---|---|"]
+          "| claim | k | W | v | events ≥ s_min so far | drive done (ℓ₀) | drive needed (ℓ₀) | core-hours in all | core-hours more |",
+          "|---|---|---|---|---|---|---|---|---|"]
     for key, cs in costs.items():
         for c in cs:
             L.append(f"| {key} | {c['k']:g} | {c['W']:g} | {c['v']:g} | {c['tail_events']} | {c['drive_done']:.0f} | "
-                     f"{c['drive_needed']:.0f} | {c['core_hours']:.3g}{' (' + c['note'] + ')' if c['note'] else ''} |")
+                     f"{c['drive_needed']:.0f} | {c['core_hours']:.3g} | {c['core_hours_more']:.3g}{' (' + c['note'] + ')' if c['note'] else ''} |")
     L += ["", f"k and W scans at v = {v_kw:g}; analysis {wall:.1f} s."]
     return "\n".join(L) + "\n"
 

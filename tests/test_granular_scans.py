@@ -122,6 +122,7 @@ def test_cost_to_settle_scales_with_the_missing_events_and_the_velocity():
     assert c["drive_needed"] == pytest.approx(100 / (20 / 100.0))
     assert c["steps"] == pytest.approx(c["drive_needed"] / 1e-2 / 0.0222)
     assert c["core_hours"] == pytest.approx(c["steps"] * 2000 / 4e6 / 3600)
+    assert c["core_hours_more"] == pytest.approx(c["core_hours"] * (500 - 100) / 500)
 
 
 def test_quick_mode_end_to_end(tmp_path):
