@@ -368,8 +368,8 @@ def fig_beta(scans, path):
 
 def fig_friction(scans, fitW, fitv, path):
     from frictionfem.granular.shear.run import save_fig
-    fig = _figure(4.3, 11.0)
-    ax = fig.add_subplot(1, 2, 1)
+    fig = _figure(4.3, 15.0)
+    ax = fig.add_subplot(1, 3, 1)
     runs = [p for g in scans["W"] for p in g["runs"]]
     if runs:
         ax.plot([p["W"] for p in runs], [p["F_mean"] for p in runs], "o", ms=4, mfc="none", label="F̄, one run (packing)")
@@ -386,7 +386,25 @@ def fig_friction(scans, fitW, fitv, path):
     ax.set_title(f"F̄ against W (k = 0.05, v = {scans['W'][0]['v']:g})" if scans["W"] else "W scan: no runs", fontsize=9)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7)
-    ax = fig.add_subplot(1, 2, 2)
+    ax = fig.add_subplot(1, 3, 2)
+    if runs:
+        W = np.array([p["W"] for p in runs])
+        ax.errorbar(W, [p["F_mean"] / p["W"] for p in runs], yerr=[p["F_mean_sem"] / p["W"] for p in runs], fmt="o",
+                    ms=4, mfc="none", capsize=2, label="F̄/W, one run (± 10-block error)")
+        for g in scans["W"]:
+            if g["stick_fraction"] < 0.02:
+                ax.annotate("steady sliding", (g["W"], g["F_mean"] / g["W"]), textcoords="offset points",
+                            xytext=(4, 6), fontsize=6)
+        if np.isfinite(fitW["a"]):
+            xx = np.linspace(W.min() * 0.9, W.max() * 1.05, 50)
+            ax.plot(xx, fitW["a"] / xx + fitW["b"], "-", lw=1, color="C0", label="the line of the left panel, over W")
+    ax.set_xlim(left=0)
+    ax.set_xlabel("load W (talk units)")
+    ax.set_ylabel("effective friction coefficient F̄/W")
+    ax.set_title("F̄/W against W: Amontons is a flat line", fontsize=9)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7)
+    ax = fig.add_subplot(1, 3, 3)
     runs = [p for g in scans["v"] for p in g["runs"]]
     if runs:
         ax.errorbar([p["v"] for p in runs], [p["F_mean"] for p in runs], yerr=[p["F_mean_sem"] for p in runs],
