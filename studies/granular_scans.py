@@ -544,19 +544,17 @@ def analyse_sweep(sweep_dir: Path, out: Path, talk_length: float, n_boot: int) -
 
 # ----------------------------------------------------------------------------- the quick sweep (CI)
 def quick_sweep(out: Path):
-    """A 60-grain cell (Lx = 10, so the talk's k and W times 10/400), stiff springs for many events: two
-    values per scan, one or two packings.  Exercises the whole chain in < 1 min; says nothing physical."""
+    """A 60-grain cell (Lx = 10, so the talk's k and W times 10/400): two values per scan, one or two
+    packings, five short runs.  Exercises the whole chain in < 1 min; says nothing physical."""
     from frictionfem.sweep import run_sweep, sweep_from_dict
     s = 10.0 / 400.0
-    pts = []
-    for seed in (1, 2):
-        for W in (1.5, 4.5):
-            pts.append({"plate.W": W * s, "plate.k": 0.05 * s, "plate.v": 1e-2, "grains.seed": seed})
-        pts.append({"plate.W": 4.5 * s, "plate.k": 0.5 * s, "plate.v": 1e-2, "grains.seed": seed})
-    pts.append({"plate.W": 4.5 * s, "plate.k": 0.05 * s, "plate.v": 3e-2, "grains.seed": 1})
+    pts = [{"plate.W": 4.5 * s, "plate.k": 0.05 * s, "plate.v": 1e-2, "grains.seed": seed} for seed in (1, 2)]
+    pts += [{"plate.W": 1.5 * s, "plate.k": 0.05 * s, "plate.v": 1e-2, "grains.seed": 1},
+            {"plate.W": 4.5 * s, "plate.k": 0.5 * s, "plate.v": 1e-2, "grains.seed": 1},
+            {"plate.W": 4.5 * s, "plate.k": 0.05 * s, "plate.v": 3e-2, "grains.seed": 1}]
     sw = sweep_from_dict({"base": str(ROOT / "models" / "granular_shear.toml"), "kind": "shear",
-                          "set": {"grains.n": 60, "cell.Lx": 10.0, "run.t_pack": 800.0, "run.t_shear": 3000.0,
-                                  "run.t_transient": 300.0, "events.min_tail": 5, "output.series": False},
+                          "set": {"grains.n": 60, "cell.Lx": 10.0, "run.t_pack": 600.0, "run.t_shear": 2000.0,
+                                  "run.t_transient": 200.0, "events.min_tail": 5, "output.series": False},
                           "points": pts}, "<quick>")
     run_sweep(sw, jobs=2, out=out, progress=False)
 
