@@ -7,7 +7,7 @@ Commands
 ``frictionfem oned CONFIG [--set ...] [--out DIR] [--force] [--quiet]``
     run the 1D effective (viscoelastic sheet) model, same run-folder layout, plus the theory.
 ``frictionfem sweep SWEEP.toml [--jobs N] [--scheduler ADDRESS] [--out DIR]``
-    run a sweep over any config keys (block or 1D), resumable, results in DIR/results.csv.
+    run a sweep over any config keys (block, 1D or the sheared granular layer), resumable, results in DIR/results.csv.
 ``frictionfem fit RESULTS.csv [--x F_N] [--y mu_M_steady] [--by L] [--y0 mu_K|free|VALUE]``
     fit the exponent of y − y₀ ∝ x^a per group with a bootstrap CI; fit.json and a plot.
 ``frictionfem gw CONFIG [--set ...] [--out DIR]``
@@ -95,7 +95,7 @@ def check(
 COMMANDS = {
     "run": (block_command, "Run the 2D viscoelastic block with local Amontons friction and write a run folder."),
     "oned": (oned_command, "Run the 1D effective sheet model (docs/oned.md) and write a run folder."),
-    "sweep": (sweep_command, "Run a load/size sweep (block or 1D) in parallel, resumable; writes results.csv."),
+    "sweep": (sweep_command, "Run a sweep (block, 1D or granular shear) in parallel, resumable; writes results.csv."),
     "fit": (fit_command, "Fit y = y0 + C x^a per group of a results.csv, with a bootstrap CI and local slopes."),
     "gw": (gw_command, "Greenwood-Williamson multi-asperity totals A_r, W, F, mu against separation."),
     "impact": (impact_command, "Binary impacts of two grains: e_n(v), psi_f(psi_i), e(sin gamma) for the "
