@@ -65,6 +65,7 @@ sys.path.insert(0, str(ROOT))
 
 from frictionfem.granular import events as E  # noqa: E402
 from frictionfem.io import rundir  # noqa: E402
+from granular_shear import _figure  # noqa: E402  (the sheared-layer study's figure helper, same folder)
 
 BASE = {"k": 0.05, "W": 4.5}                   # the talk's reference point (talk units)
 TARGET_EVENTS = 100                            # events per fit asked for by the issue
@@ -313,14 +314,6 @@ def cost_to_settle(g: dict, target=TARGET_EVENTS) -> dict:
 
 
 # ----------------------------------------------------------------------------- figures
-def _figure(h, w):
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-    fig = Figure(figsize=(w, h), layout="constrained")
-    FigureCanvasAgg(fig)
-    return fig
-
-
 def fig_beta(scans, path):
     from frictionfem.granular.shear.run import save_fig
     fig = _figure(4.3, 12.5)
@@ -486,7 +479,7 @@ def verdict_md(scans, verdicts, costs, groups, v_kw, wall) -> str:
             ev = (f"dF̄/dlog₁₀v = {vd['b']:.3f} [{vd['b_ci'][0]:.3f}, {vd['b_ci'][1]:.3f}] ({vd['n']} runs); "
                   + vd["reason"]) if np.isfinite(vd["b"]) else vd["reason"]
         L.append(f"| {vd['claim']} | **{vd['verdict']}** | {ev} |")
-    L += ["", f"Cost to settle (100 events at or above s_min per point, at the measured rates):", "",
+    L += ["", "Cost to settle (100 events at or above s_min per point, at the measured rates):", "",
           "| claim | k | W | v | events ≥ s_min so far | drive done (ℓ₀) | drive needed (ℓ₀) | core-hours in all | core-hours more |",
           "|---|---|---|---|---|---|---|---|---|"]
     for key, cs in costs.items():
