@@ -4,6 +4,7 @@
     nice python studies/law_block.py --sweep models/sweep_law_block_h10.toml --jobs 2 --out runs/law_block_h10
     nice python studies/law_block.py --jobs 2 --out runs/law_block            # the issue's grid: H/20, resolve_fronts
     python studies/law_block.py --results runs/law_block_h10/results.csv --out runs/law_block_h10   # analyse only
+    nice python studies/law_block.py --jobs 2 --out runs/law_block --spot     # and the H/40 spot checks
 
 The grid is a resumable sweep (``frictionfem sweep``; a rerun skips finished points): the default
 ``models/sweep_law_block.toml`` is the issue's (H/20, ``solver.resolve_fronts = true``, L/H = 2, 4, 8, 16,
@@ -28,7 +29,13 @@ Output in --out (besides the sweep's ``results.csv``, ``sweep.json`` and ``point
   open: outside the range), and on the same axes the 1D sheet at the same L and P_ext (its numerics,
   crosses, from ``models/oned_otsuki2013.toml``; its linear theory, dashed) unless ``--no-oned``;
 * ``oned.csv``: those 1D points;
-* ``table.md``: the fits and the collapse ranking as Markdown tables.
+* ``table.md``: the fits and the collapse ranking as Markdown tables;
+* with ``--spot [SWEEP]``: the mesh spot checks.  The spot sweep (default
+  ``models/sweep_law_block_h40.toml``: the same settings at H/40, 3 points) runs into ``OUT/spot/``
+  (resumable too), and every spot point is set against the main grid's point at the same L and P_ext:
+  the relative differences of mu_M_first and of the cycle mean mu_M_steady, the latter with the
+  standard error of the difference, and the verdict against the issue's 2 % on the cycle mean
+  (``spot.json``, ``spot.md``, and a table in ``table.md``).
 
 Everything is also printed.
 """
@@ -51,6 +58,8 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "studies"))
 
 SWEEP = ROOT / "models" / "sweep_law_block.toml"
+SPOT_SWEEP = ROOT / "models" / "sweep_law_block_h40.toml"
+SPOT_TOL = 0.02          # the issue's agreement on the cycle mean, relative
 ONED_MODEL = ROOT / "models" / "oned_otsuki2013.toml"
 COLLAPSE_VARS = ("F_N", "P_ext", "L/ell_c", "F_N*L")
 QUICK = {"base": str(ROOT / "models" / "otsuki2013_2d.toml"), "kind": "block",
@@ -65,6 +74,22 @@ def run_grid(sweep, out: Path, jobs: int) -> list[dict]:
     from frictionfem.sweep import read_results, run_sweep
     res = run_sweep(sweep, jobs=jobs, out=out)
     return read_results(res.results_csv if hasattr(res, "results_csv") else out / "results.csv")
+
+
+MIN_LOADS = 3      # a load exponent needs at least 3 loads at each length
+
+
+def check_loads(sweep) -> None:
+    """Refuse, before any run, a sweep that cannot give a load exponent: every length of its grid needs
+    at least :data:`MIN_LOADS` distinct values of ``loading.P_ext``."""
+    per_L: dict = {}
+    for p in sweep.points:
+        per_L.setdefault(float(p.config.geometry.L), set()).add(float(p.config.loading.P_ext))
+    few = {L: sorted(v) for L, v in per_L.items() if len(v) < MIN_LOADS}
+    if few:
+        raise ValueError(f"loading.P_ext takes fewer than {MIN_LOADS} values at "
+                         + ", ".join(f"geometry.L = {L:g} ({', '.join(f'{x:g}' for x in v)})" for L, v in few.items())
+                         + f"; a load exponent needs at least {MIN_LOADS} loads per length in the sweep's grid")
 
 
 def add_ell_c_1d(rows) -> None:
@@ -279,6 +304,56 @@ def _print_fit(f: dict) -> None:
               f"{g['n']:3d}  {rg['x_min_used']:.3g}-{rg['x_max_used']:.3g}, {rg.get('rule', '')}")
 
 
+def spot_compare(rows, spot_rows, tol: float = SPOT_TOL) -> list[dict]:
+    """Each finished spot point against the main grid's finished point at the same (L, P_ext).
+
+    Returns one dict a pair: L, P_ext, both meshes' mu_M_first and mu_M_steady (with its standard
+    error), the relative differences d_first = first_spot/first - 1 and d_steady (likewise), the
+    standard error of d_steady from the two cycle means' errors, and ``ok``: |d_steady| <= tol.  A
+    spot point whose partner has not finished is reported with ``ok = None``."""
+    def key(r):
+        return (round(float(r["L"]), 9), round(float(r["P_ext"]), 12))
+
+    main = {key(r): r for r in rows if r.get("status") == "ok"}
+    out = []
+    for q in spot_rows:
+        if q.get("status") != "ok":
+            continue
+        r = main.get(key(q))
+        e = {"L": float(q["L"]), "P_ext": float(q["P_ext"]), "F_N": float(q["F_N"]),
+             "mu_M_first_spot": float(q["mu_M_first"]), "mu_M_steady_spot": float(q["mu_M_steady"]),
+             "mu_M_steady_stderr_spot": float(q.get("mu_M_steady_stderr") or math.nan),
+             "n_slip_events_spot": float(q.get("n_slip_events") or math.nan)}
+        if r is None:
+            out.append(dict(e, ok=None))
+            continue
+        f0, s0 = float(r["mu_M_first"]), float(r["mu_M_steady"])
+        se0 = float(r.get("mu_M_steady_stderr") or math.nan)
+        d_st = e["mu_M_steady_spot"] / s0 - 1.0
+        se = math.hypot(e["mu_M_steady_stderr_spot"], se0) / s0
+        out.append(dict(e, mu_M_first=f0, mu_M_steady=s0, mu_M_steady_stderr=se0,
+                        d_first=e["mu_M_first_spot"] / f0 - 1.0, d_steady=d_st, d_steady_se=se,
+                        ok=bool(abs(d_st) <= tol)))
+    return out
+
+
+def spot_md(pairs: list[dict], tol: float = SPOT_TOL) -> str:
+    """The spot checks as a Markdown table."""
+    lines = [f"Mesh spot checks: H/40 against H/20 at the same L and P_ext (agreement asked: {100 * tol:g} % "
+             "on the cycle mean):", "",
+             "| L/H | P_ext | mu_M_first H/20 → H/40 | d_first | mu_M_steady H/20 → H/40 | d_steady ± s.e. | "
+             "within |", "|---|---|---|---|---|---|---|"]
+    for p in pairs:
+        if p["ok"] is None:
+            lines.append(f"| {p['L']:g} | {p['P_ext']:g} | – → {p['mu_M_first_spot']:.4f} | | "
+                         f"– → {p['mu_M_steady_spot']:.4f} | | H/20 point not finished |")
+            continue
+        lines.append(f"| {p['L']:g} | {p['P_ext']:g} | {p['mu_M_first']:.4f} → {p['mu_M_first_spot']:.4f} | "
+                     f"{100 * p['d_first']:+.2f} % | {p['mu_M_steady']:.4f} → {p['mu_M_steady_spot']:.4f} | "
+                     f"{100 * p['d_steady']:+.2f} ± {100 * p['d_steady_se']:.2f} % | {'yes' if p['ok'] else 'NO'} |")
+    return "\n".join(lines) + "\n"
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--out", type=Path, required=True, help="sweep and study folder")
@@ -291,7 +366,23 @@ def main(argv=None):
                     help="front-length column of the range rule ell < L/2: ell_c_1d (default: the 1D linear theory's "
                          "ell_c at the block's L and P_ext, the rule of studies/law_oned.py), auto (as frictionfem "
                          "fit), ell_c, ell_c_two_line, or none")
+    ap.add_argument("--spot", nargs="?", type=Path, const=SPOT_SWEEP, default=None, metavar="SWEEP",
+                    help="also run the mesh spot checks: the spot sweep (default "
+                         f"{SPOT_SWEEP.relative_to(ROOT)}, H/40) into OUT/spot, each point against the main grid's "
+                         f"at the same L and P_ext ({100 * SPOT_TOL:g} %% on the cycle mean)")
     a = ap.parse_args(argv)
+    if a.spot is not None and not a.spot.is_file():
+        ap.error(f"--spot: no such sweep file: {a.spot}")
+    if a.jobs < 1:
+        ap.error(f"--jobs {a.jobs}: must be >= 1")
+    sw = None
+    if a.results is None:
+        from frictionfem.sweep import load_sweep, sweep_from_dict
+        try:
+            sw = sweep_from_dict(QUICK, origin="law_block --quick", base_dir=ROOT) if a.quick else load_sweep(a.sweep)
+            check_loads(sw)
+        except (ValueError, OSError) as e:      # ConfigError is a ValueError
+            ap.error(f"--sweep {a.sweep}: {e}")
     a.out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     if a.results is not None:
@@ -300,8 +391,6 @@ def main(argv=None):
             shutil.copyfile(a.results, a.out / "results.csv")
         rows = read_results(a.out / "results.csv")
     else:
-        from frictionfem.sweep import load_sweep, sweep_from_dict
-        sw = sweep_from_dict(QUICK, origin="law_block --quick", base_dir=ROOT) if a.quick else load_sweep(a.sweep)
         rows = run_grid(sw, a.out, a.jobs)
     t_grid = time.perf_counter() - t0
     done = [r for r in rows if r.get("status") == "ok"]
@@ -333,11 +422,22 @@ def main(argv=None):
     _write_json(a.out / "collapse.json", {"front_column": col, "ranking": cl})
     png = plot(rows, f_st, oned, a.out / "law_block.png")
     md = table_md(f_st, cl) + "\n" + table_md(f_first, [])
+    pairs = None
+    if a.spot is not None:
+        from frictionfem.sweep import load_sweep
+        spot_rows = run_grid(load_sweep(a.spot), a.out / "spot", a.jobs)
+        pairs = spot_compare(rows, spot_rows)
+        _write_json(a.out / "spot.json", {"sweep": str(a.spot), "tolerance": SPOT_TOL, "pairs": pairs})
+        smd = spot_md(pairs)
+        print(smd)
+        (a.out / "spot.md.tmp").write_text(smd, encoding="utf-8")
+        (a.out / "spot.md.tmp").replace(a.out / "spot.md")
+        md += "\n" + smd
     tmp = a.out / "table.md.tmp"
     tmp.write_text(md, encoding="utf-8")
     tmp.replace(a.out / "table.md")
     print(f"wrote {a.out / 'fits.json'}, {a.out / 'collapse.json'}, {png} ({time.perf_counter() - t0:.0f} s)")
-    return {"fits": f_st, "fits_first": f_first, "collapse": cl, "rows": rows, "oned": oned}
+    return {"fits": f_st, "fits_first": f_first, "collapse": cl, "rows": rows, "oned": oned, "spot": pairs}
 
 
 if __name__ == "__main__":

@@ -36,10 +36,11 @@ from frictionfem.sweep import load_sweep, read_results, run_sweep, sweep_from_di
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = ["sweep_load.toml", "sweep_accuracy_h20.toml", "sweep_reference_h40.toml", "sweep_load_oned.toml",
-           "sweep_law_block.toml", "sweep_law_block_h10.toml"]
+           "sweep_law_block.toml", "sweep_law_block_h10.toml", "sweep_law_block_h40.toml"]
 #: the two-group block sweeps take 15-30 s each on a shared 2-core machine (8 quick points; h40 reuses
 #: the 4 it shares with h20): marked slow, so ``-m "not slow"`` keeps this file near 30 s
-SLOW = {"sweep_accuracy_h20.toml", "sweep_reference_h40.toml", "sweep_law_block.toml", "sweep_law_block_h10.toml"}
+SLOW = {"sweep_accuracy_h20.toml", "sweep_reference_h40.toml", "sweep_law_block.toml", "sweep_law_block_h10.toml",
+        "sweep_law_block_h40.toml"}
 LOAD_KEY = "loading.P_ext"
 #: the documented order of the automatic front column (docs/sweeps.md), written out here so that a
 #: change of it in frictionfem.fit fails the test

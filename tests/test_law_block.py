@@ -86,3 +86,44 @@ def test_too_few_points_is_a_clear_error(tmp_path):
     (tmp_path / "results.csv").write_text("\n".join(rows[:3]) + "\n")    # header + 2 points
     with pytest.raises(SystemExit, match="fewer than 3 finished points"):
         law_block.main(["--results", str(csv), "--out", str(tmp_path), "--no-oned", "--ell", "auto"])
+
+
+def test_a_sweep_with_too_few_loads_is_refused_before_any_run(tmp_path, capsys):
+    """A grid with one load (or two) at some length cannot give a load exponent: exit 2 naming
+    loading.P_ext and the length, and no output folder."""
+    sweep = tmp_path / "few.toml"
+    sweep.write_text(f'base = "{ROOT / "models" / "otsuki2013_2d.toml"}"\nkind = "block"\n[grid]\n'
+                     '"geometry.L" = [2.0, 4.0]\n"loading.P_ext" = [0.006]\n', encoding="utf-8")
+    out = tmp_path / "out"
+    with pytest.raises(SystemExit) as ex:
+        law_block.main(["--sweep", str(sweep), "--out", str(out), "--no-oned"])
+    assert ex.value.code == 2
+    err = capsys.readouterr().err
+    assert "loading.P_ext takes fewer than 3 values" in err and "geometry.L = 2 (0.006)" in err
+    assert "geometry.L = 4 (0.006)" in err and not out.exists()
+
+
+def _row(L, P, first, steady, se):
+    return {"status": "ok", "L": L, "P_ext": P, "F_N": P * L, "mu_M_first": first, "mu_M_steady": steady,
+            "mu_M_steady_stderr": se, "n_slip_events": 7.0}
+
+
+def test_spot_checks_pair_points_and_judge_the_cycle_mean():
+    """Each spot point meets the main grid's point at the same (L, P_ext); the relative differences and
+    the verdict at 2 % follow from the numbers; an unmatched spot point has no verdict."""
+    main = [_row(2.0, 0.0111, 0.350, 0.330, 0.002), _row(2.0, 0.017, 0.340, 0.320, 0.001),
+            _row(4.0, 0.017, 0.300, 0.290, 0.001)]
+    spot = [_row(2.0, 0.0111, 0.357, 0.3365, 0.0015),      # +1.97 % on the cycle mean: within
+            _row(2.0, 0.017, 0.330, 0.3130, 0.0010),       # -2.19 %: outside
+            _row(8.0, 0.017, 0.300, 0.290, 0.001),         # no partner
+            dict(_row(4.0, 0.017, 0.3, 0.29, 0.001), status="failed")]
+    pairs = law_block.spot_compare(main, spot)
+    assert len(pairs) == 3
+    a, b, c = pairs
+    assert a["d_steady"] == pytest.approx(0.3365 / 0.330 - 1) and a["ok"] is True
+    assert a["d_first"] == pytest.approx(0.357 / 0.350 - 1)
+    assert a["d_steady_se"] == pytest.approx(math.hypot(0.0015, 0.002) / 0.330)
+    assert b["d_steady"] == pytest.approx(0.3130 / 0.320 - 1) and b["ok"] is False
+    assert c["ok"] is None and "L" in c
+    md = law_block.spot_md(pairs)
+    assert "| 2 | 0.0111 |" in md and "NO" in md and "not finished" in md

@@ -50,3 +50,31 @@ def test_graded_mesh_quick(tmp_path):
     for r in rows:
         assert 0.1 - 1e-9 <= r["mu_M_first"] <= 0.38 + 1e-9
     assert rows[1]["ndof"] < rows[0]["ndof"]
+
+
+@pytest.mark.slow
+def test_exponent_sensitivity_quick_shows_the_regression_can_fail(tmp_path):
+    """studies/exponent_sensitivity.py --quick: the coarse block entry reproduces its reviewed exponent
+    as it is, and with friction.v_c doubled the regression test's band no longer holds."""
+    import json
+    _run("exponent_sensitivity.py", tmp_path)
+    rep = json.loads((tmp_path / "block" / "sensitivity.json").read_text())
+    base, vc = rep["cases"]
+    assert base["case"] == "baseline" and base["status"] == "ok" and base["test_passes"]
+    assert abs(base["a"] - rep["expected"]["a"]) < 1e-3      # deterministic runs: the reviewed value
+    assert vc["case"] == "friction.v_c x 2" and vc["status"] == "ok" and not vc["test_passes"]
+    assert (tmp_path / "block" / "sensitivity.png").stat().st_size > 1000
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["--entry", "nope"], "not in tests/exponent_expectations.toml"),
+    (["--scale", "friction.v_c"], "expected KEY=FACTOR"),
+    (["--scale", "friction.v_c=-1"], "must be finite and > 0"),
+    (["--scale", "friction.nope=2"], "no key 'friction.nope'"),
+    (["--jobs", "0"], "--jobs 0"),
+])
+def test_exponent_sensitivity_refuses_bad_arguments(tmp_path, args, needle):
+    res = subprocess.run([sys.executable, str(ROOT / "studies" / "exponent_sensitivity.py"), "--out", str(tmp_path),
+                          "--entry", "block", *args], capture_output=True, text=True, timeout=120, cwd=ROOT)
+    assert res.returncode == 2 and needle in res.stderr, res.stderr[-1000:]
+    assert not any(tmp_path.iterdir())

@@ -312,9 +312,14 @@ EXPECTATIONS = tomllib.loads(EXPECT.read_text(encoding="utf-8"))
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["oned", "block", "block_h10"])
+@pytest.mark.parametrize("name", ["oned", "block", "block_h10",
+                                  # the study's resolution (H/20, resolve_fronts): ~10-15 min on 2 cores,
+                                  # so not in the default run; ``-m slow`` (or ``-m study``) runs it
+                                  pytest.param("block_h20", marks=pytest.mark.study)])
 def test_exponent_regression(name, tmp_path):
-    """Run the small sweep recorded in tests/exponent_expectations.toml, fit, compare."""
+    """Run the small sweep recorded in tests/exponent_expectations.toml, fit, compare.  That each entry
+    can fail when the physics changes (v_c or eta1 doubled) is shown by studies/exponent_sensitivity.py
+    (the numbers are in the entries' comments)."""
     e = EXPECTATIONS[name]
     sw = sweep_from_dict({"base": str(ROOT / e["base"]), "kind": e["kind"], "set": dict(e["set"]),
                           "grid": dict(e["grid"])})
