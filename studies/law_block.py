@@ -27,9 +27,12 @@ Output in --out (besides the sweep's ``results.csv``, ``sweep.json`` and ``point
   points of the per-L fits, ranked (smallest first);
 * ``law_block.png``: mu_M_steady - mu_K against F_N, one colour per L with the fits drawn (filled: fitted,
   open: outside the range), and on the same axes the 1D sheet at the same L and P_ext (its numerics,
-  crosses, from ``models/oned_otsuki2013.toml``; its linear theory, dashed) unless ``--no-oned``;
+  crosses, from ``models/oned_otsuki2013.toml``; its linear theory, dashed) unless ``--no-oned``; other
+  grids given by ``--compare CSV[:LABEL]`` as open squares and the spot checks as open stars;
 * ``oned.csv``: those 1D points;
 * ``table.md``: the fits and the collapse ranking as Markdown tables;
+* ``cost.json`` (while points are unfinished): the projected core-hours of the rest, from a fit of the
+  finished points' wall times to L^p P_ext^q (``cost_projection``);
 * with ``--spot [SWEEP]``: the mesh spot checks.  The spot sweep (default
   ``models/sweep_law_block_h40.toml``: the same settings at H/40, 3 points) runs into ``OUT/spot/``
   (resumable too), and every spot point is set against the main grid's point at the same L and P_ext:
@@ -182,7 +185,7 @@ def oned_rows(rows, jobs: int, n_slip: int = 7, have=()) -> list[dict]:
     """The 1D points at every (L, P_ext) of ``rows``; those in ``have`` (an earlier oned.csv) are kept."""
     from joblib import Parallel, delayed
     known = {(q["L"], q["P_ext"]): q for q in have}
-    pts = sorted({(float(r["L"]), float(r["P_ext"])) for r in rows})
+    pts = sorted({(float(r["L"]), float(r["P_ext"])) for r in rows if r.get("status") == "ok"})
     todo = [p for p in pts if p not in known]
     for q in Parallel(n_jobs=jobs)(delayed(_oned_point)(L, P, n_slip) for L, P in todo):
         known[(q["L"], q["P_ext"])] = q
@@ -210,14 +213,16 @@ def _groups_by_L(fit: dict) -> dict:
     return out
 
 
-def plot(rows, fit: dict, oned: list[dict], path: Path) -> Path:
+def plot(rows, fit: dict, oned: list[dict], path: Path, overlays=()) -> Path:
+    """The figure ``law_block.png``; ``overlays`` are (label, rows, marker) of other grids drawn with the
+    same colour per L (``--compare``, the spot checks), the marker given."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     by_L = _groups_by_L(fit)
     fitted = fitted_rows(rows, fit)
     fig, ax = plt.subplots(figsize=(7.4, 5.4))
-    Ls = sorted({float(r["L"]) for r in rows})
+    Ls = sorted({float(r["L"]) for r in rows if r.get("status") == "ok"})
     for i, L in enumerate(Ls):
         col = f"C{i}"
         rr = sorted([r for r in rows if float(r["L"]) == L and r.get("status") == "ok"
@@ -244,6 +249,14 @@ def plot(rows, fit: dict, oned: list[dict], path: Path) -> Path:
             th = np.array([q["mu_M_linear_theory"] - q["mu_K"] for q in o])
             m = th > 0
             ax.plot(F1[m], th[m], "--", color=col, lw=1)
+    for label, orows, marker in overlays:
+        for i, L in enumerate(Ls):
+            rr = [r for r in orows if r.get("status") == "ok" and float(r["L"]) == L
+                  and float(r["mu_M_steady"]) > float(r["mu_K"])]
+            if rr:
+                ax.plot([float(r["F_N"]) for r in rr], [float(r["mu_M_steady"]) - float(r["mu_K"]) for r in rr],
+                        marker, color=f"C{i}", ms=7, mfc="none", alpha=0.8)
+        ax.plot([], [], marker, color="k", mfc="none", label=label)
     if oned:
         ax.plot([], [], "kx", label="1D sheet, numerics (steady cycles)")
         ax.plot([], [], "k--", lw=1, label="1D linear theory (bounded to [μ_K, μ_S])")
@@ -302,6 +315,37 @@ def _print_fit(f: dict) -> None:
         rg = g["range"]
         print(f"  {str(g['group']):>14s} {g['a']:8.3f} [{g['a_ci'][0]:7.3f}, {g['a_ci'][1]:7.3f}] {g['r2']:6.3f} "
               f"{g['n']:3d}  {rg['x_min_used']:.3g}-{rg['x_max_used']:.3g}, {rg.get('rule', '')}")
+
+
+def cost_projection(rows) -> dict | None:
+    """What the unfinished points of the grid will cost, from the finished ones: a least-squares fit of
+    ln(wall time) = c + p ln L + q ln P_ext over the finished points with stick-slip cycles (mu_M_steady
+    below 0.99 mu_S: the plateau points slide steadily and cost far less), then the projection of every
+    pending point.  None when fewer than 3 such points, or a single length, are finished (p undetermined).
+    The wall times are those of this machine at its load during the sweep."""
+    done = [r for r in rows if r.get("status") == "ok" and math.isfinite(float(r.get("wall_time_s") or math.nan))
+            and float(r["mu_M_steady"]) < 0.99 * float(r["mu_S"])]
+    pending = [r for r in rows if r.get("status") != "ok"]
+    Ls = {float(r["L"]) for r in done}
+    if len(done) < 3 or len(Ls) < 2:
+        return None
+    X = np.array([[1.0, math.log(float(r["L"])), math.log(float(r["P_ext"]))] for r in done])
+    y = np.array([math.log(float(r["wall_time_s"])) for r in done])
+    coef, *_ = np.linalg.lstsq(X, y, rcond=None)
+    res = y - X @ coef
+    proj = []
+    for r in pending:
+        L, P = float(r["geometry.L"]), float(r["loading.P_ext"])
+        proj.append({"L": L, "P_ext": P, "wall_s": float(math.exp(coef[0] + coef[1] * math.log(L)
+                                                                   + coef[2] * math.log(P)))})
+    per_L: dict = {}
+    for q in proj:
+        per_L[q["L"]] = per_L.get(q["L"], 0.0) + q["wall_s"]
+    return {"p_L": float(coef[1]), "q_P": float(coef[2]), "rms_ln": float(np.sqrt(np.mean(res ** 2))),
+            "n_fit": len(done), "done_core_hours": sum(float(r["wall_time_s"]) for r in rows if r.get("status") == "ok"
+                                                       and math.isfinite(float(r.get("wall_time_s") or math.nan))) / 3600,
+            "pending": proj, "pending_core_hours_by_L": {str(k): v / 3600 for k, v in sorted(per_L.items())},
+            "pending_core_hours": sum(per_L.values()) / 3600}
 
 
 def spot_compare(rows, spot_rows, tol: float = SPOT_TOL) -> list[dict]:
@@ -370,7 +414,13 @@ def main(argv=None):
                     help="also run the mesh spot checks: the spot sweep (default "
                          f"{SPOT_SWEEP.relative_to(ROOT)}, H/40) into OUT/spot, each point against the main grid's "
                          f"at the same L and P_ext ({100 * SPOT_TOL:g} %% on the cycle mean)")
+    ap.add_argument("--compare", action="append", default=None, metavar="CSV[:LABEL]",
+                    help="draw another grid's results.csv on the figure (open squares, same colour per L), "
+                         "e.g. the H/10 study's; repeatable")
     a = ap.parse_args(argv)
+    for path_label in a.compare or []:
+        if not Path(path_label.partition(":")[0]).is_file():
+            ap.error(f"--compare: no such results file: {path_label.partition(':')[0]}")
     if a.spot is not None and not a.spot.is_file():
         ap.error(f"--spot: no such sweep file: {a.spot}")
     if a.jobs < 1:
@@ -418,14 +468,27 @@ def main(argv=None):
             w.writeheader()
             w.writerows(oned)
         tmp.replace(a.out / "oned.csv")
+    cost = cost_projection(rows)
+    if cost is not None and cost["pending"]:
+        print(f"cost: {cost['done_core_hours']:.2f} core-hours so far; the {len(cost['pending'])} unfinished points "
+              f"need about {cost['pending_core_hours']:.1f} core-hours more ("
+              + ", ".join(f"L/H = {float(k):g}: {v:.1f}" for k, v in cost["pending_core_hours_by_L"].items())
+              + f"), from wall ~ L^{cost['p_L']:.2f} P_ext^{cost['q_P']:.2f} fitted to {cost['n_fit']} finished "
+              f"stick-slip points (rms {cost['rms_ln']:.2f} in ln)")
+        _write_json(a.out / "cost.json", cost)
     _write_json(a.out / "fits.json", {"mu_M_steady": f_st, "mu_M_first": f_first, "front_column": col})
     _write_json(a.out / "collapse.json", {"front_column": col, "ranking": cl})
-    png = plot(rows, f_st, oned, a.out / "law_block.png")
     md = table_md(f_st, cl) + "\n" + table_md(f_first, [])
+    overlays = []
+    for path_label in a.compare or []:
+        cpath, _, clabel = path_label.partition(":")
+        from frictionfem.sweep import read_results
+        overlays.append((clabel or Path(cpath).parent.name, read_results(cpath), "s"))
     pairs = None
     if a.spot is not None:
         from frictionfem.sweep import load_sweep
         spot_rows = run_grid(load_sweep(a.spot), a.out / "spot", a.jobs)
+        overlays.append(("H/40 spot checks", spot_rows, "*"))
         pairs = spot_compare(rows, spot_rows)
         _write_json(a.out / "spot.json", {"sweep": str(a.spot), "tolerance": SPOT_TOL, "pairs": pairs})
         smd = spot_md(pairs)
@@ -433,6 +496,7 @@ def main(argv=None):
         (a.out / "spot.md.tmp").write_text(smd, encoding="utf-8")
         (a.out / "spot.md.tmp").replace(a.out / "spot.md")
         md += "\n" + smd
+    png = plot(rows, f_st, oned, a.out / "law_block.png", overlays)
     tmp = a.out / "table.md.tmp"
     tmp.write_text(md, encoding="utf-8")
     tmp.replace(a.out / "table.md")

@@ -127,3 +127,22 @@ def test_spot_checks_pair_points_and_judge_the_cycle_mean():
     assert c["ok"] is None and "L" in c
     md = law_block.spot_md(pairs)
     assert "| 2 | 0.0111 |" in md and "NO" in md and "not finished" in md
+
+
+def test_cost_projection_recovers_an_exact_cost_law():
+    """Wall times that follow 10 s * L^2 * (P/0.01)^1 exactly: the fit finds p = 2, q = 1 and projects
+    the pending points exactly; plateau points (mu_M_steady ~ mu_S) stay out of the fit."""
+    rows = []
+    for L in (2.0, 4.0):
+        for P in (0.005, 0.01, 0.02):
+            rows.append({"status": "ok", "L": L, "P_ext": P, "geometry.L": L, "loading.P_ext": P, "mu_S": 0.38,
+                         "mu_M_steady": 0.3, "wall_time_s": 10.0 * L ** 2 * (P / 0.01)})
+    rows.append({"status": "ok", "L": 2.0, "P_ext": 0.002, "geometry.L": 2.0, "loading.P_ext": 0.002, "mu_S": 0.38,
+                 "mu_M_steady": 0.378, "wall_time_s": 1.0})          # plateau: not in the fit
+    rows.append({"status": "pending", "L": math.nan, "P_ext": math.nan, "geometry.L": 8.0, "loading.P_ext": 0.04,
+                 "mu_S": math.nan, "mu_M_steady": math.nan, "wall_time_s": math.nan})
+    c = law_block.cost_projection(rows)
+    assert c["p_L"] == pytest.approx(2.0) and c["q_P"] == pytest.approx(1.0) and c["n_fit"] == 6
+    assert c["pending"][0]["wall_s"] == pytest.approx(10.0 * 64 * 4)
+    assert c["pending_core_hours"] == pytest.approx(2560 / 3600)
+    assert law_block.cost_projection(rows[:3]) is None           # one length: p undetermined
