@@ -341,7 +341,12 @@ def cost_projection(rows) -> dict | None:
     per_L: dict = {}
     for q in proj:
         per_L[q["L"]] = per_L.get(q["L"], 0.0) + q["wall_s"]
+    # the same with p fixed at 2 (DOFs ~ L times a cycle's duration ~ F_N = P_ext L): a lower estimate
+    # when the measured p is larger
+    c2, *_ = np.linalg.lstsq(X[:, [0, 2]], y - 2.0 * X[:, 1], rcond=None)
+    p2 = sum(math.exp(c2[0] + 2.0 * math.log(q["L"]) + c2[1] * math.log(q["P_ext"])) for q in proj)
     return {"p_L": float(coef[1]), "q_P": float(coef[2]), "rms_ln": float(np.sqrt(np.mean(res ** 2))),
+            "pending_core_hours_p2": p2 / 3600,
             "n_fit": len(done), "done_core_hours": sum(float(r["wall_time_s"]) for r in rows if r.get("status") == "ok"
                                                        and math.isfinite(float(r.get("wall_time_s") or math.nan))) / 3600,
             "pending": proj, "pending_core_hours_by_L": {str(k): v / 3600 for k, v in sorted(per_L.items())},
@@ -474,7 +479,8 @@ def main(argv=None):
               f"need about {cost['pending_core_hours']:.1f} core-hours more ("
               + ", ".join(f"L/H = {float(k):g}: {v:.1f}" for k, v in cost["pending_core_hours_by_L"].items())
               + f"), from wall ~ L^{cost['p_L']:.2f} P_ext^{cost['q_P']:.2f} fitted to {cost['n_fit']} finished "
-              f"stick-slip points (rms {cost['rms_ln']:.2f} in ln)")
+              f"stick-slip points (rms {cost['rms_ln']:.2f} in ln); {cost['pending_core_hours_p2']:.1f} core-hours "
+              "if the cost grew only as L^2 (DOFs x cycle duration)")
         _write_json(a.out / "cost.json", cost)
     _write_json(a.out / "fits.json", {"mu_M_steady": f_st, "mu_M_first": f_first, "front_column": col})
     _write_json(a.out / "collapse.json", {"front_column": col, "ranking": cl})

@@ -145,4 +145,5 @@ def test_cost_projection_recovers_an_exact_cost_law():
     assert c["p_L"] == pytest.approx(2.0) and c["q_P"] == pytest.approx(1.0) and c["n_fit"] == 6
     assert c["pending"][0]["wall_s"] == pytest.approx(10.0 * 64 * 4)
     assert c["pending_core_hours"] == pytest.approx(2560 / 3600)
+    assert c["pending_core_hours_p2"] == pytest.approx(2560 / 3600)     # the law has p = 2 exactly
     assert law_block.cost_projection(rows[:3]) is None           # one length: p undetermined
