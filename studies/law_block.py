@@ -260,7 +260,9 @@ def plot(rows, fit: dict, oned: list[dict], path: Path, overlays=()) -> Path:
     if oned:
         ax.plot([], [], "kx", label="1D sheet, numerics (steady cycles)")
         ax.plot([], [], "k--", lw=1, label="1D linear theory (bounded to [μ_K, μ_S])")
-    ok = fitted or [r for r in rows if r.get("status") == "ok" and float(r["mu_M_steady"]) > float(r["mu_K"])]
+    # the guide spans the fitted points, or all points past mu_K when fewer than 3 are fitted
+    ok = fitted if len({float(r["F_N"]) for r in fitted}) >= 3 else [
+        r for r in rows if r.get("status") == "ok" and float(r["mu_M_steady"]) > float(r["mu_K"])]
     if ok:
         F = np.array([float(r["F_N"]) for r in ok])
         d = np.array([float(r["mu_M_steady"]) - float(r["mu_K"]) for r in ok])
