@@ -132,10 +132,9 @@ def plot(name: str, entry: dict, cases: list[dict], path: Path) -> Path:
     ax.set_title(f"{name}: blue = the test passes, red = it fails", fontsize=9)
     ax.legend(fontsize=7, loc="best")
     fig.tight_layout()
-    tmp = path.with_suffix(".tmp.png")
-    fig.savefig(tmp, dpi=130)
+    from frictionfem.io.plots import save_png
+    save_png(fig, path, dpi=130)          # atomic
     plt.close(fig)
-    tmp.replace(path)
     return path
 
 

@@ -276,10 +276,9 @@ def plot(rows, fit: dict, oned: list[dict], path: Path, overlays=()) -> Path:
     ax.set_title("2D block, steady cycles: filled = in the per-L fit, open = outside its range", fontsize=10)
     ax.legend(fontsize=7, loc="lower left")
     fig.tight_layout()
-    tmp = path.with_suffix(".tmp.png")
-    fig.savefig(tmp, dpi=130)
+    from frictionfem.io.plots import save_png
+    save_png(fig, path, dpi=130)          # atomic
     plt.close(fig)
-    tmp.replace(path)
     return path
 
 
