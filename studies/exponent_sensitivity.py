@@ -24,7 +24,6 @@ Output in ``OUT/<entry>/``: ``sensitivity.json`` and ``sensitivity.md`` (a table
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 import time
@@ -176,12 +175,10 @@ def main(argv=None):
                       if c["status"] == "ok" else f"{c['status']}: {c.get('error', '')}"), flush=True)
     md = table_md(name, entry, cases)
     print(md)
-    tmp = out / "sensitivity.json.tmp"
-    tmp.write_text(json.dumps({"entry": name, "expected": {k: entry[k] for k in ("a", "a_ci", "tolerance")},
-                               "cases": cases}, indent=2), encoding="utf-8")
-    tmp.replace(out / "sensitivity.json")
-    (out / "sensitivity.md.tmp").write_text(md, encoding="utf-8")
-    (out / "sensitivity.md.tmp").replace(out / "sensitivity.md")
+    from frictionfem.io.rundir import write_json_atomic, write_text_atomic
+    write_json_atomic(out / "sensitivity.json", {"entry": name, "cases": cases,
+                                                 "expected": {k: entry[k] for k in ("a", "a_ci", "tolerance")}})
+    write_text_atomic(out / "sensitivity.md", md)
     png = plot(name, entry, cases, out / "sensitivity.png")
     print(f"wrote {out / 'sensitivity.json'}, {out / 'sensitivity.md'}, {png}")
     base_ok = cases[0]["status"] == "ok" and cases[0]["test_passes"]

@@ -324,8 +324,8 @@ def cost_projection(rows) -> dict | None:
     below 0.99 mu_S: the plateau points slide steadily and cost far less), then the projection of every
     pending point.  None when fewer than 3 such points, or a single length, are finished (p undetermined).
     The wall times are those of this machine at its load during the sweep."""
-    done = [r for r in rows if r.get("status") == "ok" and math.isfinite(float(r.get("wall_time_s") or math.nan))
-            and float(r["mu_M_steady"]) < 0.99 * float(r["mu_S"])]
+    timed = [r for r in rows if r.get("status") == "ok" and math.isfinite(float(r.get("wall_time_s") or math.nan))]
+    done = [r for r in timed if float(r["mu_M_steady"]) < 0.99 * float(r["mu_S"])]
     pending = [r for r in rows if r.get("status") != "ok"]
     Ls = {float(r["L"]) for r in done}
     if len(done) < 3 or len(Ls) < 2:
@@ -348,8 +348,7 @@ def cost_projection(rows) -> dict | None:
     p2 = sum(math.exp(c2[0] + 2.0 * math.log(q["L"]) + c2[1] * math.log(q["P_ext"])) for q in proj)
     return {"p_L": float(coef[1]), "q_P": float(coef[2]), "rms_ln": float(np.sqrt(np.mean(res ** 2))),
             "pending_core_hours_p2": p2 / 3600,
-            "n_fit": len(done), "done_core_hours": sum(float(r["wall_time_s"]) for r in rows if r.get("status") == "ok"
-                                                       and math.isfinite(float(r.get("wall_time_s") or math.nan))) / 3600,
+            "n_fit": len(done), "done_core_hours": sum(float(r["wall_time_s"]) for r in timed) / 3600,
             "pending": proj, "pending_core_hours_by_L": {str(k): v / 3600 for k, v in sorted(per_L.items())},
             "pending_core_hours": sum(per_L.values()) / 3600}
 
@@ -387,12 +386,12 @@ def spot_compare(rows, spot_rows, tol: float = SPOT_TOL) -> list[dict]:
     return out
 
 
-def spot_md(pairs: list[dict], tol: float = SPOT_TOL) -> str:
-    """The spot checks as a Markdown table."""
-    lines = [f"Mesh spot checks: H/40 against H/20 at the same L and P_ext (agreement asked: {100 * tol:g} % "
-             "on the cycle mean):", "",
-             "| L/H | P_ext | mu_M_first H/20 → H/40 | d_first | mu_M_steady H/20 → H/40 | d_steady ± s.e. | "
-             "within |", "|---|---|---|---|---|---|---|"]
+def spot_md(pairs: list[dict], tol: float = SPOT_TOL, spot_mesh: str = "H/40") -> str:
+    """The spot checks as a Markdown table (``spot_mesh``: the spot sweep's element size, for the labels)."""
+    lines = [f"Mesh spot checks: {spot_mesh} against the main grid at the same L and P_ext (agreement asked: "
+             f"{100 * tol:g} % on the cycle mean):", "",
+             f"| L/H | P_ext | mu_M_first grid → {spot_mesh} | d_first | mu_M_steady grid → {spot_mesh} | "
+             "d_steady ± s.e. | within |", "|---|---|---|---|---|---|---|"]
     for p in pairs:
         if p["ok"] is None:
             lines.append(f"| {p['L']:g} | {p['P_ext']:g} | – → {p['mu_M_first_spot']:.4f} | | "
@@ -427,8 +426,13 @@ def main(argv=None):
     for path_label in a.compare or []:
         if not Path(path_label.partition(":")[0]).is_file():
             ap.error(f"--compare: no such results file: {path_label.partition(':')[0]}")
-    if a.spot is not None and not a.spot.is_file():
-        ap.error(f"--spot: no such sweep file: {a.spot}")
+    spot_sw = None
+    if a.spot is not None:
+        from frictionfem.sweep import load_sweep
+        try:
+            spot_sw = load_sweep(a.spot)            # validated before any run
+        except (ValueError, OSError) as e:
+            ap.error(f"--spot {a.spot}: {e}")
     if a.jobs < 1:
         ap.error(f"--jobs {a.jobs}: must be >= 1")
     sw = None
@@ -486,22 +490,23 @@ def main(argv=None):
     _write_json(a.out / "fits.json", {"mu_M_steady": f_st, "mu_M_first": f_first, "front_column": col})
     _write_json(a.out / "collapse.json", {"front_column": col, "ranking": cl})
     md = table_md(f_st, cl) + "\n" + table_md(f_first, [])
+    from frictionfem.sweep import read_results as read_csv
     overlays = []
     for path_label in a.compare or []:
         cpath, _, clabel = path_label.partition(":")
-        from frictionfem.sweep import read_results
-        overlays.append((clabel or Path(cpath).parent.name, read_results(cpath), "s"))
+        overlays.append((clabel or Path(cpath).parent.name, read_csv(cpath), "s"))
     pairs = None
-    if a.spot is not None:
-        from frictionfem.sweep import load_sweep
-        spot_rows = run_grid(load_sweep(a.spot), a.out / "spot", a.jobs)
-        overlays.append(("H/40 spot checks", spot_rows, "*"))
+    if spot_sw is not None:
+        from frictionfem.io.rundir import write_text_atomic
+        spot_rows = run_grid(spot_sw, a.out / "spot", a.jobs)
+        mesh = f"H/{1.0 / float(spot_sw.points[0].config.mesh.element_size):g}"
+        overlays.append((f"{mesh} spot checks", spot_rows, "*"))
         pairs = spot_compare(rows, spot_rows)
-        _write_json(a.out / "spot.json", {"sweep": str(a.spot), "tolerance": SPOT_TOL, "pairs": pairs})
-        smd = spot_md(pairs)
+        _write_json(a.out / "spot.json", {"sweep": str(a.spot), "spot_mesh": mesh, "tolerance": SPOT_TOL,
+                                          "pairs": pairs})
+        smd = spot_md(pairs, spot_mesh=mesh)
         print(smd)
-        (a.out / "spot.md.tmp").write_text(smd, encoding="utf-8")
-        (a.out / "spot.md.tmp").replace(a.out / "spot.md")
+        write_text_atomic(a.out / "spot.md", smd)
         md += "\n" + smd
     png = plot(rows, f_st, oned, a.out / "law_block.png", overlays)
     tmp = a.out / "table.md.tmp"
