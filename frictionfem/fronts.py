@@ -7,6 +7,7 @@ two-line construction of the critical length.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 
 def two_line_fit(x: np.ndarray, y: np.ndarray, min_points: int = 3):
@@ -56,12 +57,15 @@ def two_line_fit(x: np.ndarray, y: np.ndarray, min_points: int = 3):
     return float(xc), float(A1 * xc + B1), (A1, B1), (A2, B2)
 
 
+@njit(cache=True)
 def front_extent(flags: np.ndarray, x: np.ndarray, L: float) -> float:
-    """Extent from x = 0 of the leading run of True flags (midpoint convention)."""
-    if flags.size == 0 or not flags[0]:
+    """Extent from x = 0 of the leading run of True flags (midpoint convention): 0 when the
+    first flag is False, L when all are True, else midway between the last True of the run
+    and the first False.  Compiled: the block's observer calls it twice a step."""
+    n = flags.size
+    if n == 0 or not flags[0]:
         return 0.0
-    bad = np.flatnonzero(~flags)
-    if bad.size == 0:
-        return L
-    j = int(bad[0])
-    return 0.5 * (x[j - 1] + x[j])
+    for j in range(1, n):
+        if not flags[j]:
+            return 0.5 * (x[j - 1] + x[j])
+    return float(L)

@@ -1,7 +1,7 @@
 """Benchmarks of the block solver, each measured in this one process (timings on a shared
 machine are noisy: only ratios measured side by side mean much).
 
-Run:  python studies/bench_block.py [--quick] [--only ref,a,b,c,d,p]
+Run:  python studies/bench_block.py [--quick] [--only ref,a,b,c,d,f,g,p]
 
 ref  the reference model (``models/otsuki2013_2d.toml``: L/H = 4, H/40, 3 stick-slip cycles)
      with the default implicit integrator: wall time and steps (target ≤ 20 s).
@@ -21,6 +21,11 @@ g    the graded mesh (``mesh.z_growth``): the reference geometry (L/H = 4, H/40;
      L/H = 16) to its first bulk slip with ``solver.resolve_fronts = true``, on the uniform mesh and
      graded above z = 0.2 H by 1.3 a row (``graded_mesh.GRADED``), back to back: μ_M_first of each, their
      difference, DOFs, steps, wall times and the speed ratio (not in the default set).
+f    the fused compiled step (``ImplicitStepper.fused``, the default since issue 16) against the same
+     compiled parts called one by one (the step before), alternated in this process (parts, fused,
+     parts, fused): L/H = 4, H/20, P_ext = 0.006, ``resolve_fronts``, first bulk slip (``--quick``:
+     H/10); wall times, steps, μ_M_first of each and the speed ratio of the better of each pair
+     (not in the default set).
 p    the case of a with the explicit scheme at the step the published runs used (Δt = 1e-6,
      PHYSICS.md), run in full, not projected: wall time, μ_M_first and the ratio to the
      implicit default timed in the same process (about 2 hours here; not in the default set).
@@ -280,16 +285,43 @@ def bench_g(quick, L=4.0):
     return res
 
 
+def bench_f(quick, extra=()):
+    """Fused one-call step against its parts called separately, alternated, best of two each."""
+    from frictionfem.block.steppers import ImplicitStepper
+    es = 0.1 if quick else 0.05
+    sets = [f"mesh.element_size={es}", "loading.n_slip_events=1", "solver.resolve_fronts=true", *extra]
+    print(f"f. fused compiled step against its parts, L/H = 4, H/{round(1 / es)}, resolve_fronts, first bulk slip")
+    best = {}
+    mu = {}
+    try:
+        for fused in (False, True, False, True):
+            ImplicitStepper.fused = fused
+            w, r = timed(sets)
+            s = r.summary
+            name = "fused" if fused else "parts"
+            best[name] = min(best.get(name, math.inf), w)
+            mu.setdefault(name, set()).add(s["mu_M_first"])
+            print(f"   {name:6s} wall {w:7.1f} s  steps {s['n_steps']:7d}  mu_M_first {s['mu_M_first']:.6f}  "
+                  f"step {1e3 * s['timing_s']['step_total'] / s['n_steps']:.3f} ms  observables "
+                  f"{1e3 * s['timing_s']['observables'] / s['n_steps']:.3f} ms", flush=True)
+    finally:
+        ImplicitStepper.fused = True
+    ratio = best["parts"] / best["fused"]
+    print(f"   speed-up of the fused step (best of two each): {ratio:.2f}x; mu_M_first parts {sorted(mu['parts'])}, "
+          f"fused {sorted(mu['fused'])}")
+    return {"ratio": ratio, "best_s": best, "mu_M_first": {k: sorted(v) for k, v in mu.items()}}
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="small cases only (CI)")
-    ap.add_argument("--only", default="ref,a,b,c,d", help="comma-separated subset of ref,a,b,c,d,g,p")
+    ap.add_argument("--only", default="ref,a,b,c,d", help="comma-separated subset of ref,a,b,c,d,f,g,p")
     ap.add_argument("--L", type=float, default=4.0, help="g: block length L/H (default 4)")
     args = ap.parse_args(argv)
     which = set(args.only.split(","))
-    bad = which - {"ref", "a", "b", "c", "d", "g", "p"}
+    bad = which - {"ref", "a", "b", "c", "d", "f", "g", "p"}
     if bad:
-        ap.error(f"--only: unknown part(s) {sorted(bad)}; allowed: ref, a, b, c, d, g, p")
+        ap.error(f"--only: unknown part(s) {sorted(bad)}; allowed: ref, a, b, c, d, f, g, p")
     out = {}
     if "ref" in which or "c" in which:
         sets, w, s = bench_ref(args.quick)
@@ -302,6 +334,8 @@ def main(argv=None):
         out["b_exponent"] = bench_b(args.quick)
     if "d" in which:
         out["d_rss_mb"] = bench_d(args.quick)
+    if "f" in which:
+        out["f"] = bench_f(args.quick)
     if "g" in which:
         out["g"] = bench_g(args.quick, args.L)
     if "p" in which:

@@ -5,7 +5,8 @@ the usual output (VTK snapshots, history, plots) into a temporary folder and pri
 
 * the wall-time split: assembly of the operators, factorisation and base condensation (once
   per step size of the ladder), back-substitutions, the stick/slip/contact solve on the base,
-  the remaining vector work of the steps, the cost of rejected steps, observables and output;
+  the remaining vector work of the steps (with the default fused step these three are one row,
+  "fused compiled steps"; ``--parts`` splits them, running the step as separate calls), the cost of rejected steps, observables and output;
 * the number of accepted steps per phase (preload, stuck, creeping precursor, fast front,
   bulk sliding) and the rejected steps by cause;
 * the cost of one back-substitution of the factorised matrix, measured here, and the
@@ -17,6 +18,7 @@ Usage::
     python studies/profile_block.py                      # the reference model
     python studies/profile_block.py --set mesh.element_size=0.05     # any override
     python studies/profile_block.py --quick              # L/H = 2, H/10, 1 slip (CI)
+    python studies/profile_block.py --parts              # the step as separate calls, split by part
 """
 
 from __future__ import annotations
@@ -53,13 +55,15 @@ def report(p: dict, t_bs: float) -> str:
     steps = p["n_steps"]
     # step_total includes the factorisation and condensation of each new ladder level (they
     # happen inside the first step at that size): take them out, they have their own rows
-    vector = tm["step_total"] - tm["solve"] - tm["interface"] - tm["factorise"] - tm["condense"]
+    fused = tm.get("fused", 0.0)
+    vector = tm["step_total"] - tm["solve"] - tm["interface"] - fused - tm["factorise"] - tm["condense"]
     rows = [
         ("assembly (operators)", tm["assembly"]),
         ("factorisation", tm["factorise"]),
         ("base condensation (A⁻¹E, S)", tm["condense"]),
         ("back-substitutions", tm["solve"]),
         ("stick/slip/contact solve", tm["interface"]),
+        ("fused compiled steps (all three)", fused),
         ("other vector work in steps", vector),
         ("observables", tm["observables"]),
         ("output (VTK snapshots)", tm["output"]),
@@ -90,7 +94,13 @@ def main(argv=None):
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     ap.add_argument("--quick", action="store_true", help="L/H = 2, H/10, one bulk slip")
     ap.add_argument("--json", type=Path, help="also write the numbers to this JSON file")
+    ap.add_argument("--parts", action="store_true",
+                    help="run the step as separate compiled calls (ImplicitStepper.fused = False), which "
+                         "splits its time into back-substitutions, base solve and vector work")
     a = ap.parse_args(argv)
+    if a.parts:
+        from frictionfem.block.steppers import ImplicitStepper
+        ImplicitStepper.fused = False
     sets = list(a.set)
     if a.quick:
         sets = ["geometry.L=2", "mesh.element_size=0.1", "loading.n_slip_events=1"] + sets

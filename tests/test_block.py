@@ -237,17 +237,21 @@ def test_adaptive_stepping_matches_a_plain_fixed_step_run():
     assert fast["ell_c_two_line"][0] == pytest.approx(plain["ell_c_two_line"][0], rel=0.01)
 
 
-def test_compiled_bdf2_step_equals_the_numpy_step():
-    """The compiled BDF2 step (:mod:`frictionfem.block.step_kernels`) and the plain numpy
-    step solve the same equations: along an adaptive run through precursors into bulk
-    sliding, every step is taken both ways from the same state and the new state, the rod
-    force and the energy increments agree to round-off.  The viscous power is computed
+@pytest.mark.parametrize("dense_X", [True, False], ids=["trial_from_dense_X", "trial_by_back_substitution"])
+def test_compiled_bdf2_step_equals_the_numpy_step(dense_X):
+    """The compiled BDF2 step (:mod:`frictionfem.block.step_kernels`: the fused one-call step,
+    and its parts as separate calls) and the plain numpy step solve the same equations: along
+    an adaptive run through precursors into bulk sliding, every step is taken all three ways
+    from the same state and the new state, the rod force and the energy increments agree to
+    round-off.  The viscous power is computed
     differently (from the step equation instead of C v), so a wrong identity there shows up."""
     from frictionfem.block.steppers import ImplicitStepper, Loading
     cfg = cfg_of("geometry.L=2", "mesh.element_size=0.2", *FAST, "loading.P_ext=0.01")
     ops = build_operators(cfg)
     ld = Loading.from_config(cfg)
     st = ImplicitStepper(ops, cfg, ld)
+    if not dense_X:
+        st.max_dense_bytes = 0     # the trial base velocities by a back-substitution, as on large meshes
     nb = ops.base_x.size
     Fs = cfg.loading.P_ext * cfg.geometry.L
     seen, compared = set(), [0]
@@ -255,8 +259,14 @@ def test_compiled_bdf2_step_equals_the_numpy_step():
 
     def both(k, t, u, v, u_prev, v_prev, v0, s0, Ku=None, Ku_prev=None):
         fast = step(k, t, u, v, u_prev, v_prev, v0, s0, Ku, Ku_prev)
+        st.fused = False          # the same compiled parts as separate calls
+        parts = step(k, t, u, v, u_prev, v_prev, v0, s0, Ku, Ku_prev)
+        st.fused = True
         slow = step(k, t, u, v, u_prev, v_prev, v0, s0, None, None)
         assert fast["control"] is not None and slow["control"] is None
+        for key in ("u", "v", "Ku", "f", "N", "vb"):
+            assert np.abs(fast[key] - parts[key]).max() <= 1e-12 * max(np.abs(parts[key]).max(), 1e-30), key
+        assert np.array_equal(fast["s"], parts["s"]) and fast["control"][2:] == parts["control"][2:]
         assert np.abs(fast["u"] - slow["u"]).max() <= 1e-9 * max(np.abs(slow["u"]).max(), 1e-30)
         assert np.abs(fast["v"] - slow["v"]).max() <= 1e-8 * max(np.abs(slow["v"]).max(), 1e-30)
         assert np.abs(fast["Ku"] - slow["Ku"]).max() <= 1e-9 * max(np.abs(slow["Ku"]).max(), 1e-30)
@@ -333,3 +343,22 @@ def test_explicit_stable_step_is_deterministic_and_matches_the_dense_eigenvalues
     w = math.sqrt(lk)
     zeta = lc / (2 * w)
     assert dts.pop() == pytest.approx(2 / w * (math.sqrt(1 + zeta * zeta) - zeta), rel=1e-3)
+
+
+@pytest.mark.parametrize("fused", [True, False], ids=["fused_step", "separate_calls"])
+def test_bilateral_contact_reports_tension_at_the_trailing_edge(fused):
+    """A rod high on a short block (h = 0.5, L/H = 1: 6 μ_S h / L > 1) tilts it before it slips; with
+    bilateral contact the base pressure at the trailing edge must turn tensile first (the beam estimate
+    p(0) = P(1 − 6 F_T h /(P L²))), and the step reports it, naming the place, in both step paths."""
+    from frictionfem.block.interface import TensileContact
+    from frictionfem.block.steppers import ImplicitStepper
+    cfg = cfg_of("geometry.L=1", "geometry.h=0.5", "mesh.element_size=0.1", "friction.contact='bilateral'",
+                 "loading.n_slip_events=1", *FAST)
+    ImplicitStepper.fused = fused
+    try:
+        with pytest.raises(TensileContact, match=r"tensile at x = ") as err:
+            simulate(cfg)
+    finally:
+        ImplicitStepper.fused = True
+    x = float(str(err.value).split("x = ")[1].split(" ")[0])
+    assert x <= 0.25, str(err.value)        # in the trailing quarter of the base

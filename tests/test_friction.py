@@ -183,6 +183,27 @@ def test_blocked_banded_solve_many_solves_every_column(n):
         assert np.allclose(X, chol.solve(R), rtol=0, atol=1e-13)
 
 
+@pytest.mark.parametrize("n", [300, 7, 1])
+def test_compiled_band_solve_solves_and_equals_lapack(n):
+    """linsolve.band_solve (LAPACK's pbtrs called from compiled code, as the fused step does)
+    solves A x = b, and returns exactly what BandedCholesky.solve (the same LAPACK routine via
+    scipy) returns."""
+    import scipy.sparse as sp
+
+    from frictionfem.block.linsolve import BandedCholesky, band_solve
+    rng = np.random.default_rng(3)
+    bw = min(7, n - 1)
+    diags = [rng.uniform(-1, 1, n - k) for k in range(1, bw + 1)]
+    B = sp.diags(diags, list(range(1, bw + 1)), shape=(n, n)) if bw else sp.csr_matrix((n, n))
+    A = (B + B.T + sp.eye(n) * (2 * bw + 1)).tocsr()
+    chol = BandedCholesky(A)
+    b = rng.normal(size=n)
+    x, info = band_solve(chol.cb, b)
+    assert info == 0
+    assert np.abs(A @ x - b).max() < 1e-12 * np.abs(b).max() * (2 * bw + 1)
+    assert np.array_equal(x, chol.solve(b))
+
+
 def test_two_line_fit_recovers_a_kink():
     from frictionfem.fronts import two_line_fit
     x = np.linspace(0.1, 0.35, 80)

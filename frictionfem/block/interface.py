@@ -96,16 +96,21 @@ def solve_contact_interface(V_tr, vz_target, S, v0, state0, law, mu_S, mu_K, v_c
                  np.ascontiguousarray(S, dtype=np.float64), np.ascontiguousarray(v0, dtype=np.float64), st,
                  law_id, float(mu_S), float(mu_K), float(v_c), bool(unilateral), float(tol), int(max_iter))
     code, V, F, state, it = out
-    if code == 1:
-        raise InterfaceNotConverged("Newton did not converge for a fixed contact/stick/slip set", it)
-    if code == 2:
-        raise InterfaceNotConverged(f"contact/stick/slip set did not settle in {max_iter} iterations", it)
-    if code == 3:
-        raise InterfaceNotConverged("contact/stick/slip set locked in a two-cycle (the step is too long "
-                                    "for the velocity weakening)", it)
+    raise_for_code(code, it, max_iter)
     n = vz_target.size
     return ContactSolution(f=F[:n].copy(), N=F[n:].copy(), v=V[:n].copy(), vz=V[n:].copy(), state=state,
                            contact=state != 2, iterations=int(it))
+
+
+def raise_for_code(code: int, iterations: int, max_iter: int) -> None:
+    """Raise :class:`InterfaceNotConverged` for a failure code of :func:`_solve` (1–3); 0 passes."""
+    if code == 1:
+        raise InterfaceNotConverged("Newton did not converge for a fixed contact/stick/slip set", iterations)
+    if code == 2:
+        raise InterfaceNotConverged(f"contact/stick/slip set did not settle in {max_iter} iterations", iterations)
+    if code == 3:
+        raise InterfaceNotConverged("contact/stick/slip set locked in a two-cycle (the step is too long "
+                                    "for the velocity weakening)", iterations)
 
 
 @njit(cache=True)

@@ -9,12 +9,40 @@ here — and is used whenever the band is narrow; otherwise SuperLU.
 
 from __future__ import annotations
 
+import llvmlite.binding as llvm
 import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
+from numba import njit, types
+from numba.extending import get_cython_function_address
 from scipy.linalg.blas import dtrsm
 from scipy.linalg.lapack import dpbtrs
 import scipy.sparse.linalg as spla
+
+# LAPACK's dpbtrs (scipy's copy) as an external symbol of compiled code: called by name, so the
+# kernels that use it can be cached on disk (a ctypes pointer would be a per-process constant)
+llvm.add_symbol("frictionfem_dpbtrs", get_cython_function_address("scipy.linalg.cython_lapack", "dpbtrs"))
+_vp = types.voidptr
+_dpbtrs = types.ExternalFunction("frictionfem_dpbtrs", types.void(_vp, _vp, _vp, _vp, _vp, _vp, _vp, _vp, _vp))
+
+
+@njit(cache=True)
+def band_solve(cb, b):
+    """x = A⁻¹b from compiled code, with the banded Cholesky factor ``cb`` of
+    :class:`BandedCholesky` (LAPACK lower band storage, Fortran order): the same LAPACK
+    ``pbtrs`` call as :meth:`BandedCholesky.solve`, so the same numbers, without the Python.
+    Returns x and LAPACK's ``info`` (0 = success)."""
+    kd1, n = cb.shape
+    x = b.copy()
+    uplo = np.array([76], np.uint8)                 # 'L'
+    nn = np.array([n], np.int32)
+    kd = np.array([kd1 - 1], np.int32)
+    nrhs = np.array([1], np.int32)
+    ldab = np.array([kd1], np.int32)
+    info = np.zeros(1, np.int32)
+    _dpbtrs(uplo.ctypes, nn.ctypes, kd.ctypes, nrhs.ctypes, cb.ctypes, ldab.ctypes, x.ctypes, nn.ctypes,
+            info.ctypes)
+    return x, info[0]
 
 
 class BandedCholesky:
@@ -26,7 +54,8 @@ class BandedCholesky:
         self.bandwidth = int(np.max(C.row - C.col, initial=0))
         ab = np.zeros((self.bandwidth + 1, n))
         np.add.at(ab, (C.row - C.col, C.col), C.data)
-        self.cb = sla.cholesky_banded(ab, lower=True, check_finite=False)
+        # Fortran order, as LAPACK (and :func:`band_solve`) reads it
+        self.cb = np.asfortranarray(sla.cholesky_banded(ab, lower=True, check_finite=False))
 
     def solve(self, b: np.ndarray) -> np.ndarray:
         """Solve A x = b with the stored factor (LAPACK ``pbtrs``).

@@ -175,15 +175,17 @@ class Observer:
         self._prev_mom, self._prev_t = s.momentum_x, s.t
         ratio = s.F_T / self.F_N
         unstuck = s.state != 0                     # slipping or lifted off
-        slipping = (s.state == 1) | (s.state == -1)
+        n_unstuck = int(np.count_nonzero(unstuck))
+        n_lifted = int(np.count_nonzero(s.state == 2)) if n_unstuck else 0
+        slipping0 = abs(int(s.state[0])) == 1      # the trailing node slips
         pushing = s.t > self.t_push
         if pushing and not self.cycles:
             self.cycles.append(Cycle(start_step=s.step, start_t=s.t, start_U=s.U))
             self.slipped[:] = False
-            self.armed = not slipping[0]
+            self.armed = not slipping0
         # after a bulk slip the base re-sticks from the leading edge; the new cycle's front
         # and precursor episodes start counting once the trailing node has stuck again
-        if pushing and not self.armed and not self.in_event and not slipping[0]:
+        if pushing and not self.armed and not self.in_event and not slipping0:
             self.armed = True
             self.slipped[:] = False
         if pushing and self.armed:
@@ -198,7 +200,7 @@ class Observer:
                 cyc.peak_ratio, cyc.peak_t, cyc.peak_U = ex["F_T_max"] / self.F_N, ex["t_at_max"], ex["U_at_max"]
             if ratio > cyc.peak_ratio:
                 cyc.peak_ratio, cyc.peak_t, cyc.peak_U = ratio, s.t, s.U
-            bulk_now = bool(unstuck.all() or ex.get("all_slipped", False))
+            bulk_now = n_unstuck == self.nb or bool(ex.get("all_slipped", False))
             if not self.in_event and self.armed:
                 cyc.ratio_hist.append(ratio)
                 cyc.ell_hist.append(ell / self.L)
@@ -225,20 +227,20 @@ class Observer:
                                     "ratio_at_start": ratio})
                 self.new_events.append("bulk_start")
                 self.ep_active, self.ep_max = False, 0.0
-            elif self.in_event and np.count_nonzero(unstuck) < 0.5 * self.nb:
+            elif self.in_event and n_unstuck < 0.5 * self.nb:
                 self.in_event = False
                 cyc.event_end_t = s.t
                 self.events[-1]["end_t"], self.events[-1]["end_U"] = s.t, s.U
                 self.new_events.append("bulk_end")
                 self.cycles.append(Cycle(start_step=s.step, start_t=s.t, start_U=s.U))
                 self.slipped[:] = False
-                self.armed = not slipping[0]
+                self.armed = not slipping0
                 ell = 0.0
         if not pushing:
             phase = "preload"
         elif self.in_event:
             phase = "sliding"
-        elif not slipping.any():
+        elif n_unstuck == n_lifted:               # no node slips (stuck or lifted off)
             phase = "stuck"
         else:
             phase = "fast" if vmax > self.fast_rate else "creep"
@@ -248,11 +250,10 @@ class Observer:
             Ku = ex.get("Ku")
             el = 0.5 * float(u @ (Ku if Ku is not None else ops.K @ u))
             ke = 0.5 * float((ops.m * v) @ v)
-            n_unstuck = int(np.count_nonzero(unstuck))
             self._rows.append((
                 s.step, s.t, s.dt, s.U, s.F_T, s.P * self.L,
                 ex["N_sum"] if "N_sum" in ex else float(np.sum(s.N_base)), ratio, ell, ell_inst,
-                self.nb - n_unstuck, int(np.count_nonzero(s.state == 2)), vmax, W["rod"] + W["top"], el, ke,
+                self.nb - n_unstuck, n_lifted, vmax, W["rod"] + W["top"], el, ke,
                 W["viscous"], W["friction"], W["numerical"], s.momentum_x, force_res, int(self.in_event),
                 max(len(self.cycles) - 1, 0), time.perf_counter() - self._wall0))
             self._n_rec += 1

@@ -24,8 +24,10 @@ factorised once per step size of the ladder Δt = dt_max·2⁻ᵏ and reused.
 Per step: the base velocities with no base forces (one back-substitution, or Xᵀb with
 X = A⁻¹E kept per level when X is small), the condensed stick/slip/contact solve on the base
 nodes (:mod:`.interface`, exact stick), one back-substitution for the whole field.  Stick
-means v₁ = 0 at that node; contact means u_z,1 = 0.  The O(ndof) vector work of a BDF2 step
-around the two solves runs in compiled passes (:mod:`.step_kernels`).  Per level of the
+means v₁ = 0 at that node; contact means u_z,1 = 0.  A BDF2 step with a banded factor runs
+as one compiled call (:func:`.step_kernels.bdf2_fused_step`: the same LAPACK back-substitutions,
+base solve and vector work, without the Python between them; ``ImplicitStepper.fused = False``
+runs the parts as separate calls, as before issue 16).  Per level of the
 ladder: one banded Cholesky factorisation and the base condensation S = (EᵀA⁻¹E)⁻¹, the
 latter by blocked solves for all base unit vectors at once
 (:meth:`.linsolve.BandedCholesky.solve_many`).
@@ -58,8 +60,8 @@ import scipy.sparse.linalg as spla
 
 from ..loading import ramp_displacement, smoothstep
 from .linsolve import factorise_spd
-from .interface import InterfaceNotConverged, TensileContact, solve_contact_interface
-from .step_kernels import bdf2_budget, bdf2_rhs, bdf2_update
+from .interface import InterfaceNotConverged, TensileContact, raise_for_code, solve_contact_interface
+from .step_kernels import bdf2_budget, bdf2_fused_step, bdf2_rhs, bdf2_update
 
 
 @dataclass
@@ -148,6 +150,10 @@ class ImplicitStepper:
     # the base condensation solves for the base unit vectors in column blocks of at most this
     # size (two such arrays live at once): 64 MB keeps L/H = 16 at H/40 to 160 columns a block
     condense_bytes = 64 * 2 ** 20
+    # the default BDF2 step runs as one compiled call (step_kernels.bdf2_fused_step) when the
+    # step matrix has a banded factor; False keeps the parts as separate calls (the algorithm
+    # before, kept for studies/bench_block.py --only f and for the tests)
+    fused = True
 
     def __init__(self, ops, cfg, loading: Loading):
         self.ops, self.cfg, self.loading = ops, cfg, loading
@@ -348,12 +354,7 @@ class ImplicitStepper:
                                       unilateral=self.unilateral, tol=self.tol, max_iter=self.max_iter)
         tf = time.perf_counter()
         if not self.unilateral and P1 > 0 and np.any(sol.N < 0.0):
-            ops = self.ops
-            i = int(np.argmin(sol.N))
-            raise TensileContact(
-                f"base normal force turned tensile at x = {ops.base_xcoord[i]:.4g} "
-                f"(p = {sol.N[i] / ops.trib[i]:.3g} at t = {t1:.6g}); u_z = 0 would need adhesion there. "
-                "Set friction.contact = 'unilateral' to let the base lift off, or lower geometry.h.")
+            self._tensile(int(np.argmin(sol.N)), sol.N, t1)
         rhsF = bF.copy()
         rhsF[self.b_loc] += sol.f
         rhsF[self.bz_loc] += sol.N
@@ -363,9 +364,67 @@ class ImplicitStepper:
         self.timing["interface"] += tf - ti
         return sol, vF
 
+    def _tensile(self, i, N, t1):
+        """Raise :class:`TensileContact` for base node i (bilateral contact, N[i] < 0)."""
+        ops = self.ops
+        raise TensileContact(
+            f"base normal force turned tensile at x = {ops.base_xcoord[i]:.4g} "
+            f"(p = {N[i] / ops.trib[i]:.3g} at t = {t1:.6g}); u_z = 0 would need adhesion there. "
+            "Set friction.contact = 'unilateral' to let the base lift off, or lower geometry.h.")
+
+    def _fused_args(self, lev):
+        """The constant arguments of :func:`.step_kernels.bdf2_fused_step` at this level (kept)."""
+        fa = lev.get("fused")
+        if fa is None:
+            ops, a = self.ops, self._arr
+            X = lev["X"]
+            use_X = X is not None
+            law, mu_S, mu_K, v_c = self._fargs
+            from ..friction import law_index
+            K = a["K"]
+            apft, apf, app = lev["APF_T"], lev["APF"], lev["APP"]
+            fa = (ops.m, self.m_x, ops.f_top, self.F, self.P, ops.rod_x, self.rod_locP, ops.fixed_z_extra,
+                  self.zx_locP, ops.base_x, ops.base_z, self.b_loc, self.bz_loc, lev["bl"],
+                  apft.indptr, apft.indices, apft.data, apf.indptr, apf.indices, apf.data,
+                  app.indptr, app.indices, app.data, K.indptr, K.indices, K.data, lev["lu"].cb,
+                  X if use_X else np.zeros((0, 0)), use_X, np.ascontiguousarray(lev["S"]))
+            fa = (fa, (law_index(law), float(mu_S), float(mu_K), float(v_c), bool(self.unilateral),
+                       float(self.tol), int(self.max_iter)))
+            lev["fused"] = fa
+        return fa
+
+    def _step_fused(self, lev, t, u, v, u_prev, v_prev, v0, s0, Ku, Ku_prev):
+        """The default step in one compiled call (:func:`.step_kernels.bdf2_fused_step`): the same
+        equations and parts as :meth:`_step_bdf2`, without the Python between them."""
+        L = self.loading
+        dt = lev["dt"]
+        t1 = t + dt
+        P1 = L.pressure(t1)
+        U1 = L.U(t1)
+        const, fr = self._fused_args(lev)
+        ts = time.perf_counter()
+        code, it, itens, u1, v1, Ku1, f, N, state, F_T, bud = bdf2_fused_step(
+            dt, P1, U1, u, u_prev, v, v_prev, Ku, Ku_prev, *const, v0, s0, *fr)
+        self.timing["fused"] = self.timing.get("fused", 0.0) + (time.perf_counter() - ts)
+        if code == 4:
+            self._tensile(itens, N, t1)
+        if code == 5:
+            raise ValueError("pbtrs failed in the fused step")
+        raise_for_code(code, it, self.max_iter)
+        (dW_rod, dW_top, dD_visc, dD_fric, mom_rate, vb, vmax, dvb, nswitch, all0, all1, f_sum, N_sum,
+         vb_max) = bud
+        return dict(t=t1, dt=dt, u=u1, v=v1, U=U1, F_T=F_T, P=P1, f=f, N=N, vb=vb, mom_rate=mom_rate,
+                    s=state, it=it, Ku=Ku1, dW_rod=dW_rod, dW_top=dW_top,
+                    dD_visc=dD_visc, dD_fric=dD_fric, dD_num=0.0,
+                    control=(vmax, dvb, nswitch, all0, all1),
+                    sums={"f_sum": f_sum, "N_sum": N_sum, "max_slip_rate": vb_max})
+
     def _step_bdf2(self, lev, t, u, v, u_prev, v_prev, v0, s0, Ku, Ku_prev):
         """The default step (BDF2 with K u kept): the vector work in two compiled passes
-        (:mod:`.step_kernels`), the same equations as the numpy path of :meth:`step`."""
+        (:mod:`.step_kernels`), the same equations as the numpy path of :meth:`step`; with
+        :attr:`fused` and a banded factor, the whole step in one compiled call (:meth:`_step_fused`)."""
+        if self.fused and hasattr(lev["lu"], "cb"):
+            return self._step_fused(lev, t, u, v, u_prev, v_prev, v0, s0, Ku, Ku_prev)
         ops, L, a = self.ops, self.loading, self._arr
         dt = lev["dt"]
         t1 = t + dt
