@@ -127,3 +127,16 @@ def test_oned_command_through_the_cli(tmp_path):
     for key in ("mu_M", "mu_M_first", "ell_c", "precursors", "n_slip_events", "F_N", "ell_c_theory", "mu_M_theory"):
         assert key in s, key
     assert 0.1 <= s["mu_M_first"] <= 0.38 + 1e-9
+
+
+def test_a_fixed_step_too_long_for_the_base_solve_stops_naming_the_step(tmp_path):
+    """solver.adaptive = false cannot halve a step: when the stick/slip solve fails at the fixed step
+    (Δt = 2 locks the active set in a two-cycle at the first slip) the run stops with exit code 3 and a
+    message that names solver.dt_max, not solver.dt_min (which a fixed-step run never uses)."""
+    res = runner.invoke(app, ["run", MODEL, "--set", "geometry.L=2", "--set", "mesh.element_size=0.2",
+                              "--set", "solver.adaptive=false", "--set", "solver.dt_max=2.0",
+                              "--set", "loading.n_slip_events=1", "--set", "output.vtk=false",
+                              "--set", "output.plots=false", "--out", str(tmp_path / "run"), "--quiet"])
+    assert res.exit_code == 3, res.output
+    msg = " ".join(res.output.split())
+    assert "fixed step solver.dt_max = 2" in msg and "lower solver.dt_max" in msg and "dt_min" not in msg

@@ -78,3 +78,44 @@ def test_exponent_sensitivity_refuses_bad_arguments(tmp_path, args, needle):
                           "--entry", "block", *args], capture_output=True, text=True, timeout=120, cwd=ROOT)
     assert res.returncode == 2 and needle in res.stderr, res.stderr[-1000:]
     assert not any(tmp_path.iterdir())
+
+
+@pytest.mark.slow
+def test_step_cap_quick_caps_the_step_and_resumes(tmp_path):
+    """studies/step_cap.py --quick: rf, a cap of 0.03 and the default at L/H = 2, H/10; every step of the capped
+    run is within its cap, every μ_M lies in [μ_K, μ_S], the table and figure are written, and a second call
+    reuses every finished run (same numbers); a run folder of another configuration is then refused."""
+    import json
+
+    import numpy as np
+    _run("step_cap.py", tmp_path)
+    rep = json.loads((tmp_path / "step_cap.json").read_text())
+    rows = {r["setting"]: r for r in rep["rows"]}
+    assert list(rows) == ["rf", "cap_0.03", "default"]
+    for r in rows.values():
+        assert r["stop_reason"] == "n_slip_events" and all(0.1 <= m <= 0.38 for m in r["mu_M"])
+    dt = np.genfromtxt(tmp_path / "h10_L2_P0.006" / "cap_0.03" / "history.csv", delimiter=",", names=True)["dt"]
+    assert dt.max() <= 0.03 * (1 + 1e-12)
+    assert (tmp_path / "step_cap.png").stat().st_size > 1000 and "| cap_0.03 |" in (tmp_path / "step_cap.md").read_text()
+    _run("step_cap.py", tmp_path)
+    again = json.loads((tmp_path / "step_cap.json").read_text())["rows"]
+    assert all(r["reused"] for r in again) and [r["mu_M"] for r in again] == [r["mu_M"] for r in rep["rows"]]
+    cfg = tmp_path / "h10_L2_P0.006" / "default" / "config.toml"
+    cfg.write_text(cfg.read_text().replace("P_ext = 0.006", "P_ext = 0.007"))
+    res = subprocess.run([sys.executable, str(ROOT / "studies" / "step_cap.py"), "--quick", "--out", str(tmp_path)],
+                         capture_output=True, text=True, timeout=120, cwd=ROOT)
+    assert res.returncode == 2 and "another configuration" in res.stderr
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["--cases", "nope"], "--cases: unknown"),
+    (["--caps", "0"], "every cap must be a number > 0"),
+    (["--caps", "x"], "not a comma-separated list"),
+    (["--jobs", "0"], "--jobs must be >= 1"),
+])
+def test_step_cap_refuses_bad_arguments(tmp_path, args, needle):
+    out = tmp_path / "out"
+    res = subprocess.run([sys.executable, str(ROOT / "studies" / "step_cap.py"), "--out", str(out), *args],
+                         capture_output=True, text=True, timeout=120, cwd=ROOT)
+    assert res.returncode == 2 and needle in res.stderr, res.stderr[-1000:]
+    assert not out.exists()

@@ -29,8 +29,7 @@ def _report(s, quiet):
 def _stops():
     from .interface import InterfaceNotConverged, TensileContact
     return {TensileContact: "{e}",
-            InterfaceNotConverged: "the base stick/slip solve did not converge even at solver.dt_min ({e}); "
-                                   "lower solver.dt_min or raise solver.max_iter"}
+            InterfaceNotConverged: "{e}"}       # the stepper's message names the step and what to change
 
 
 _DOC = "Run the 2D viscoelastic block with local Amontons friction and write a run folder."

@@ -508,12 +508,19 @@ class ImplicitStepper:
             tic = time.perf_counter()
             try:
                 r = self.step(k, t, u, v, u_hist, v_hist, vb0, s, Ku, Ku_hist)
-            except InterfaceNotConverged:
+            except InterfaceNotConverged as e:
                 toc = time.perf_counter() - tic
                 self.timing["step_total"] += toc
                 self.timing["rejected"] += toc
                 if k >= kmax:
-                    raise
+                    if not cfg.solver.adaptive:
+                        hint = (f"at the fixed step solver.dt_max = {self.dt_max:g} (solver.adaptive = false, "
+                                "no step is halved): lower solver.dt_max")
+                    else:
+                        hint = (f"even at the smallest step {h:.3g} (solver.dt_min = {self.dt_min:g}): lower "
+                                "solver.dt_min or raise solver.max_iter")
+                    raise InterfaceNotConverged(f"the base stick/slip solve did not converge at t = {t:.6g} {hint} "
+                                                f"({e})", e.iterations) from e
                 self.rejections["interface"] += 1
                 k += 1
                 rejected += 1

@@ -1,0 +1,229 @@
+"""Does a cap on the step, in time units, make the adaptive integrator converged?  (issue 16)
+
+``solver.resolve_fronts`` caps every step at dt_front, a quarter of one element's shear-wave
+transit time, so its steps shrink with the mesh.  At H/40 a cap four times longer kept μ_M, at
+H/20 not even 1.5 dt_front did (README, "The time step asked in distribution").  This study asks
+whether what matters is a step length in time units instead, one ``solver.dt_max`` for every mesh.
+
+For each case (mesh, P_ext, L/H, bulk slips; the reference model otherwise) it runs
+
+* ``rf``: ``solver.resolve_fronts = true``, the reference (at P_ext = 0.006 equal to fixed
+  Δt = dt_front/2 at H/20 and H/40, README "Accuracy");
+* ``cap_X``: the adaptive default with ``solver.dt_max = X`` (no step longer than X), for every X of
+  ``--caps``;
+* ``default``: the adaptive default,
+
+and reports per bulk-slip cycle μ_M and its relative difference from ``rf``, μ_M_steady (the mean
+over the cycles after the first), the steps and the wall time.  The issue's bar is 1 % on every
+cycle.  Later cycles are sensitive: round-off alone moved the third cycle of the reference run by
+0.7 % (README, "Speed and accuracy"), so a later cycle off by a little more than 1 % is not by
+itself a bias of the step (an ensemble tells: ``studies/dt_convergence.py --ensemble``).
+
+Every run is a normal run folder ``<out>/<case>/<setting>/``.  A folder that holds a finished run
+of the same configuration is reused (so the study resumes); an interrupted one (no summary) is run
+again; one with a different configuration is refused unless ``--force``.
+
+Usage::
+
+    python studies/step_cap.py [--cases h40_P0.006,h20_P0.012] [--caps 0.041,0.03] [--jobs 2] [--out runs/step_cap]
+    python studies/step_cap.py --quick            # CI size: L/H = 2, H/10, one bulk slip
+
+Writes ``step_cap.json``, ``step_cap.md`` (the table) and ``step_cap.png`` (every cycle's difference
+from ``rf`` against the steps, one panel per case) into ``--out``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+MODEL = ROOT / "models" / "otsuki2013_2d.toml"
+QUIET = ["output.vtk=false", "output.plots=false"]
+# name: (mesh.element_size, loading.P_ext, geometry.L, loading.n_slip_events)
+CASES = {
+    "h40_P0.006": (0.025, 0.006, 4.0, 3),
+    "h20_P0.006": (0.05, 0.006, 4.0, 3),
+    "h20_P0.003": (0.05, 0.003, 4.0, 3),
+    "h20_P0.012": (0.05, 0.012, 4.0, 3),
+    "h20_P0.03": (0.05, 0.03, 4.0, 3),
+    "h20_L8_P0.006": (0.05, 0.006, 8.0, 3),
+}
+QUICK_CASES = {"h10_L2_P0.006": (0.1, 0.006, 2.0, 1)}
+DEFAULT_CAPS = (0.041, 0.03)
+TOL = 0.01          # the issue's bar on every cycle
+
+
+def settings(caps) -> dict[str, list[str]]:
+    """Setting name → its config overrides: the reference, one per cap, the default."""
+    out = {"rf": ["solver.resolve_fronts=true"]}
+    for c in caps:
+        out[f"cap_{c:g}"] = [f"solver.dt_max={c!r}"]
+    out["default"] = []
+    return out
+
+
+def case_sets(case) -> list[str]:
+    es, P, L, slips = case
+    return [f"mesh.element_size={es!r}", f"loading.P_ext={P!r}", f"geometry.L={L!r}",
+            f"loading.n_slip_events={slips}"]
+
+
+def run_one(case_name: str, case, setting: str, sets: list[str], out: Path, force: bool) -> dict:
+    """One run into ``out/case/setting`` (reused when finished with the same config)."""
+    from frictionfem import load_config, simulate
+    cfg = load_config(MODEL, QUIET + case_sets(case) + sets)
+    folder = out / case_name / setting
+    summ = folder / "summary.json"
+    if summ.exists() and (folder / "config.toml").read_text() == cfg.to_toml():
+        s = json.loads(summ.read_text())
+        reused = True
+    else:
+        again = folder.exists() and not summ.exists()       # an interrupted run of this study
+        res = simulate(cfg, out=folder, force=force or again)
+        s = res.summary
+        reused = False
+    return {"case": case_name, "setting": setting, "mu_M": [float(m) for m in s["mu_M"]],
+            "mu_M_steady": s.get("mu_M_steady"), "n_steps": int(s["n_steps"]), "wall_s": float(s["wall_time_s"]),
+            "stop_reason": s["stop_reason"], "ndof": int(s["ndof"]), "reused": reused}
+
+
+def compare(rows: list[dict]) -> list[dict]:
+    """Add, to every row, the relative difference of each cycle's μ_M from the case's rf run,
+    the largest one, the step ratio to rf and whether every cycle is within TOL."""
+    ref = {r["case"]: r for r in rows if r["setting"] == "rf"}
+    for r in rows:
+        f = ref.get(r["case"])
+        if f is None:
+            continue
+        n = min(len(f["mu_M"]), len(r["mu_M"]))
+        d = [r["mu_M"][i] / f["mu_M"][i] - 1.0 for i in range(n)]
+        r["rel_diff"] = d
+        r["max_abs_rel_diff"] = max((abs(x) for x in d), default=math.nan)
+        r["first_within"] = bool(d) and abs(d[0]) <= TOL
+        r["all_within"] = bool(d) and n == len(f["mu_M"]) and all(abs(x) <= TOL for x in d)
+        r["steps_over_rf"] = r["n_steps"] / f["n_steps"]
+    return rows
+
+
+def table(rows: list[dict]) -> str:
+    lines = ["| case | setting | μ_M per cycle | against rf (%) | μ_M_steady | steps | steps / rf | wall (s) | every cycle within 1 % |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        mus = " / ".join(f"{m:.4f}" for m in r["mu_M"])
+        d = " / ".join(f"{100 * x:+.2f}" for x in r.get("rel_diff", [])) if r["setting"] != "rf" else "reference"
+        st = r["mu_M_steady"]
+        steady = f"{st:.4f}" if isinstance(st, float) and math.isfinite(st) else "–"
+        ok = "" if r["setting"] == "rf" else ("yes" if r.get("all_within") else "no")
+        lines.append(f"| {r['case']} | {r['setting']} | {mus} | {d} | {steady} | {r['n_steps']} | "
+                     f"{r.get('steps_over_rf', math.nan):.2f} | {r['wall_s']:.0f} | {ok} |")
+    return "\n".join(lines) + "\n"
+
+
+def figure(rows: list[dict], path: Path) -> Path:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from frictionfem.io.plots import save_png
+    cases = list(dict.fromkeys(r["case"] for r in rows))
+    ncol = min(3, len(cases))
+    nrow = math.ceil(len(cases) / ncol)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(max(6.4, 4.6 * ncol), 3.6 * nrow + 0.4), squeeze=False)
+    marks = ["o", "s", "^", "D", "v", "P"]
+    for ax, c in zip(axes.flat, cases):
+        ax.axhspan(-100 * TOL, 100 * TOL, color="0.9", label="±1 %")
+        ax.axhline(0.0, color="k", lw=0.8)
+        for r in rows:
+            if r["case"] != c or r["setting"] == "rf" or "rel_diff" not in r:
+                continue
+            for i, d in enumerate(r["rel_diff"]):
+                ax.plot(r["n_steps"], 100 * d, marks[i % len(marks)], ms=7, mfc="C0" if i == 0 else "none",
+                        mec="C0" if i == 0 else "C1")
+            ax.annotate(r["setting"], (r["n_steps"], 100 * r["rel_diff"][0]), textcoords="offset points",
+                        xytext=(6, 4), fontsize=8)
+        lo, hi = ax.get_ylim()
+        ax.set_ylim(min(lo, -2.0), max(hi, 2.0))
+        f = next((r for r in rows if r["case"] == c and r["setting"] == "rf"), None)
+        if f is not None:
+            ax.axvline(f["n_steps"], color="C2", ls="--", lw=1)
+            ax.annotate("rf's steps", (f["n_steps"], ax.get_ylim()[0]), textcoords="offset points",
+                        xytext=(3, 4), fontsize=8, color="C2")
+        ax.set_xscale("log")
+        ax.set_title(c, fontsize=10)
+        ax.set_xlabel("accepted steps")
+        ax.set_ylabel("μ_M against rf (%)")
+    handles = [plt.Line2D([], [], ls="", marker="o", mfc="C0", mec="C0", label="first cycle"),
+               plt.Line2D([], [], ls="", marker="s", mfc="none", mec="C1", label="later cycles (□ 2nd, △ 3rd)"),
+               plt.Rectangle((0, 0), 1, 1, color="0.9", label="±1 %")]
+    axes.flat[0].legend(handles=handles, fontsize=8, loc="best")
+    for ax in list(axes.flat)[len(cases):]:
+        ax.set_visible(False)
+    fig.suptitle("μ_M of each cycle against resolve_fronts: step caps (solver.dt_max) and the default",
+                 fontsize=10)
+    fig.tight_layout()
+    return save_png(fig, path)
+
+
+def parse(argv):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0],
+                                 epilog="Cases: " + ", ".join(CASES) + "; --quick: " + ", ".join(QUICK_CASES))
+    ap.add_argument("--cases", default=",".join(CASES), help="comma-separated subset of the cases (default all)")
+    ap.add_argument("--caps", default=",".join(f"{c:g}" for c in DEFAULT_CAPS),
+                    help="comma-separated step caps solver.dt_max, each > 0 (default 0.041,0.03)")
+    ap.add_argument("--jobs", type=int, default=1, help="runs in parallel (joblib), >= 1")
+    ap.add_argument("--out", type=Path, default=ROOT / "runs" / "step_cap", help="output folder")
+    ap.add_argument("--force", action="store_true", help="replace run folders of a different configuration")
+    ap.add_argument("--quick", action="store_true", help="CI size: L/H = 2, H/10, one bulk slip, cap 0.03")
+    a = ap.parse_args(argv)
+    known = QUICK_CASES if a.quick else CASES
+    names = list(known) if a.quick else [c.strip() for c in a.cases.split(",") if c.strip()]
+    bad = [c for c in names if c not in known]
+    if bad or not names:
+        ap.error(f"--cases: unknown {bad or 'none given'}; allowed: {', '.join(known)}")
+    try:
+        caps = [float(c) for c in (["0.03"] if a.quick else a.caps.split(","))]
+    except ValueError:
+        ap.error(f"--caps: not a comma-separated list of numbers: {a.caps!r}")
+    if not caps or any(not (c > 0 and math.isfinite(c)) for c in caps):
+        ap.error(f"--caps: every cap must be a number > 0, got {a.caps!r}")
+    if a.jobs < 1:
+        ap.error(f"--jobs must be >= 1, got {a.jobs}")
+    return a, {c: known[c] for c in names}, caps
+
+
+def main(argv=None) -> list[dict]:
+    a, cases, caps = parse(argv)
+    from joblib import Parallel, delayed
+    from frictionfem.io.rundir import write_json_atomic, write_text_atomic
+    sets = settings(caps)
+    jobs = [(cn, c, sn, ss) for cn, c in cases.items() for sn, ss in sets.items()]
+    # refuse a foreign run folder before any compute
+    from frictionfem import load_config
+    for cn, c, sn, ss in jobs:
+        folder = a.out / cn / sn
+        cfg_file = folder / "config.toml"
+        if cfg_file.exists() and not a.force and (folder / "summary.json").exists():
+            if cfg_file.read_text() != load_config(MODEL, QUIET + case_sets(c) + ss).to_toml():
+                print(f"error: {folder} holds a run of another configuration; use --force to replace it",
+                      file=sys.stderr)
+                sys.exit(2)
+    a.out.mkdir(parents=True, exist_ok=True)
+    rows = Parallel(n_jobs=a.jobs, verbose=10 if a.jobs > 1 else 0)(
+        delayed(run_one)(cn, c, sn, ss, a.out, a.force) for cn, c, sn, ss in jobs)
+    rows = compare(rows)
+    write_json_atomic(a.out / "step_cap.json", {"tol": TOL, "caps": caps, "cases": cases, "rows": rows})
+    md = table(rows)
+    write_text_atomic(a.out / "step_cap.md", md)
+    figure(rows, a.out / "step_cap.png")
+    print(md)
+    print(f"wrote {a.out / 'step_cap.json'}, step_cap.md, step_cap.png")
+    return rows
+
+
+if __name__ == "__main__":
+    main()
