@@ -7,14 +7,18 @@ whether what matters is a step length in time units instead, one ``solver.dt_max
 
 For each case (mesh, P_ext, L/H, bulk slips; the reference model otherwise) it runs
 
-* ``rf``: ``solver.resolve_fronts = true``, the reference (at P_ext = 0.006 equal to fixed
-  Δt = dt_front/2 at H/20 and H/40, README "Accuracy");
+* ``half``: ``solver.front_steps = 0.5``, every step at most dt_front/2 — the issue's reference
+  (Δt ≤ dt_front/2; adaptive below it, because a fixed step can leave the stick/slip solve without a
+  solution: fixed Δt = 0.01 does at H/20, P_ext = 0.012);
+* ``rf``: ``solver.resolve_fronts = true`` (Δt ≤ dt_front).  At H/40 it is the reference instead of
+  ``half`` (three cycles of ``half`` there are ≈ 355 k steps): it equals fixed Δt = dt_front/2 and
+  dt_front/4 on the first slip (README, "Accuracy");
 * ``cap_X``: the adaptive default with ``solver.dt_max = X`` (no step longer than X), for every X of
   ``--caps``;
 * ``default``: the adaptive default,
 
-and reports per bulk-slip cycle μ_M and its relative difference from ``rf``, μ_M_steady (the mean
-over the cycles after the first), the steps and the wall time.  The issue's bar is 1 % on every
+and reports per bulk-slip cycle μ_M and its relative difference from the reference, μ_M_steady
+(the mean over the cycles after the first), the steps and the wall time.  The issue's bar is 1 % on every
 cycle.  Later cycles are sensitive: round-off alone moved the third cycle of the reference run by
 0.7 % (README, "Speed and accuracy"), so a later cycle off by a little more than 1 % is not by
 itself a bias of the step (an ensemble tells: ``studies/dt_convergence.py --ensemble``).
@@ -27,9 +31,10 @@ Usage::
 
     python studies/step_cap.py [--cases h40_P0.006,h20_P0.012] [--caps 0.041,0.03] [--jobs 2] [--out runs/step_cap]
     python studies/step_cap.py --quick            # CI size: L/H = 2, H/10, one bulk slip
+    python studies/step_cap.py --report           # the table and figure from the finished runs only
 
 Writes ``step_cap.json``, ``step_cap.md`` (the table) and ``step_cap.png`` (every cycle's difference
-from ``rf`` against the steps, one panel per case) into ``--out``.
+from the reference against the steps, one panel per case) into ``--out``.
 """
 
 from __future__ import annotations
@@ -45,23 +50,25 @@ sys.path.insert(0, str(ROOT))
 
 MODEL = ROOT / "models" / "otsuki2013_2d.toml"
 QUIET = ["output.vtk=false", "output.plots=false"]
-# name: (mesh.element_size, loading.P_ext, geometry.L, loading.n_slip_events)
+# name: (mesh.element_size, loading.P_ext, geometry.L, loading.n_slip_events, reference setting)
 CASES = {
-    "h40_P0.006": (0.025, 0.006, 4.0, 3),
-    "h20_P0.006": (0.05, 0.006, 4.0, 3),
-    "h20_P0.003": (0.05, 0.003, 4.0, 3),
-    "h20_P0.012": (0.05, 0.012, 4.0, 3),
-    "h20_P0.03": (0.05, 0.03, 4.0, 3),
-    "h20_L8_P0.006": (0.05, 0.006, 8.0, 3),
+    "h40_P0.006": (0.025, 0.006, 4.0, 3, "rf"),
+    "h20_P0.006": (0.05, 0.006, 4.0, 3, "half"),
+    "h20_P0.003": (0.05, 0.003, 4.0, 3, "half"),
+    "h20_P0.012": (0.05, 0.012, 4.0, 3, "half"),
+    "h20_P0.03": (0.05, 0.03, 4.0, 3, "half"),
+    "h20_L8_P0.006": (0.05, 0.006, 8.0, 3, "half"),
 }
-QUICK_CASES = {"h10_L2_P0.006": (0.1, 0.006, 2.0, 1)}
+QUICK_CASES = {"h10_L2_P0.006": (0.1, 0.006, 2.0, 1, "half")}
 DEFAULT_CAPS = (0.041, 0.03)
 TOL = 0.01          # the issue's bar on every cycle
 
 
-def settings(caps) -> dict[str, list[str]]:
-    """Setting name → its config overrides: the reference, one per cap, the default."""
-    out = {"rf": ["solver.resolve_fronts=true"]}
+def settings(caps, reference="half") -> dict[str, list[str]]:
+    """Setting name → its config overrides: dt_front/2 (unless the reference is rf), rf, one per cap,
+    the default."""
+    out = {"half": ["solver.front_steps=0.5"]} if reference == "half" else {}
+    out["rf"] = ["solver.resolve_fronts=true"]
     for c in caps:
         out[f"cap_{c:g}"] = [f"solver.dt_max={c!r}"]
     out["default"] = []
@@ -69,7 +76,7 @@ def settings(caps) -> dict[str, list[str]]:
 
 
 def case_sets(case) -> list[str]:
-    es, P, L, slips = case
+    es, P, L, slips = case[:4]
     return [f"mesh.element_size={es!r}", f"loading.P_ext={P!r}", f"geometry.L={L!r}",
             f"loading.n_slip_events={slips}"]
 
@@ -93,11 +100,12 @@ def run_one(case_name: str, case, setting: str, sets: list[str], out: Path, forc
             "stop_reason": s["stop_reason"], "ndof": int(s["ndof"]), "reused": reused}
 
 
-def compare(rows: list[dict]) -> list[dict]:
-    """Add, to every row, the relative difference of each cycle's μ_M from the case's rf run,
-    the largest one, the step ratio to rf and whether every cycle is within TOL."""
-    ref = {r["case"]: r for r in rows if r["setting"] == "rf"}
+def compare(rows: list[dict], cases: dict) -> list[dict]:
+    """Add, to every row, the relative difference of each cycle's μ_M from the case's reference run,
+    the largest one, the step ratio to it and whether every cycle is within TOL."""
+    ref = {r["case"]: r for r in rows if r["setting"] == cases[r["case"]][4]}
     for r in rows:
+        r["reference"] = cases[r["case"]][4]
         f = ref.get(r["case"])
         if f is None:
             continue
@@ -107,21 +115,22 @@ def compare(rows: list[dict]) -> list[dict]:
         r["max_abs_rel_diff"] = max((abs(x) for x in d), default=math.nan)
         r["first_within"] = bool(d) and abs(d[0]) <= TOL
         r["all_within"] = bool(d) and n == len(f["mu_M"]) and all(abs(x) <= TOL for x in d)
-        r["steps_over_rf"] = r["n_steps"] / f["n_steps"]
+        r["steps_over_ref"] = r["n_steps"] / f["n_steps"]
     return rows
 
 
 def table(rows: list[dict]) -> str:
-    lines = ["| case | setting | μ_M per cycle | against rf (%) | μ_M_steady | steps | steps / rf | wall (s) | every cycle within 1 % |",
+    lines = ["| case | setting | μ_M per cycle | against the reference (%) | μ_M_steady | steps | steps / reference | wall (s) | every cycle within 1 % |",
              "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         mus = " / ".join(f"{m:.4f}" for m in r["mu_M"])
-        d = " / ".join(f"{100 * x:+.2f}" for x in r.get("rel_diff", [])) if r["setting"] != "rf" else "reference"
+        is_ref = r["setting"] == r.get("reference")
+        d = "reference" if is_ref else " / ".join(f"{100 * x:+.2f}" for x in r.get("rel_diff", []))
         st = r["mu_M_steady"]
         steady = f"{st:.4f}" if isinstance(st, float) and math.isfinite(st) else "–"
-        ok = "" if r["setting"] == "rf" else ("yes" if r.get("all_within") else "no")
+        ok = "" if is_ref else ("yes" if r.get("all_within") else "no")
         lines.append(f"| {r['case']} | {r['setting']} | {mus} | {d} | {steady} | {r['n_steps']} | "
-                     f"{r.get('steps_over_rf', math.nan):.2f} | {r['wall_s']:.0f} | {ok} |")
+                     f"{r.get('steps_over_ref', math.nan):.2f} | {r['wall_s']:.0f} | {ok} |")
     return "\n".join(lines) + "\n"
 
 
@@ -139,7 +148,7 @@ def figure(rows: list[dict], path: Path) -> Path:
         ax.axhspan(-100 * TOL, 100 * TOL, color="0.9", label="±1 %")
         ax.axhline(0.0, color="k", lw=0.8)
         for r in rows:
-            if r["case"] != c or r["setting"] == "rf" or "rel_diff" not in r:
+            if r["case"] != c or r["setting"] == r["reference"] or "rel_diff" not in r:
                 continue
             for i, d in enumerate(r["rel_diff"]):
                 ax.plot(r["n_steps"], 100 * d, marks[i % len(marks)], ms=7, mfc="C0" if i == 0 else "none",
@@ -148,22 +157,22 @@ def figure(rows: list[dict], path: Path) -> Path:
                         xytext=(6, 4), fontsize=8)
         lo, hi = ax.get_ylim()
         ax.set_ylim(min(lo, -2.0), max(hi, 2.0))
-        f = next((r for r in rows if r["case"] == c and r["setting"] == "rf"), None)
+        f = next((r for r in rows if r["case"] == c and r["setting"] == r["reference"]), None)
         if f is not None:
             ax.axvline(f["n_steps"], color="C2", ls="--", lw=1)
-            ax.annotate("rf's steps", (f["n_steps"], ax.get_ylim()[0]), textcoords="offset points",
+            ax.annotate(f"{f['setting']}'s steps", (f["n_steps"], ax.get_ylim()[0]), textcoords="offset points",
                         xytext=(3, 4), fontsize=8, color="C2")
         ax.set_xscale("log")
-        ax.set_title(c, fontsize=10)
+        ax.set_title(f"{c} (reference: {'Δt ≤ dt_front/2' if f and f['setting'] == 'half' else 'rf'})", fontsize=10)
         ax.set_xlabel("accepted steps")
-        ax.set_ylabel("μ_M against rf (%)")
+        ax.set_ylabel("μ_M against the reference (%)")
     handles = [plt.Line2D([], [], ls="", marker="o", mfc="C0", mec="C0", label="first cycle"),
                plt.Line2D([], [], ls="", marker="s", mfc="none", mec="C1", label="later cycles (□ 2nd, △ 3rd)"),
                plt.Rectangle((0, 0), 1, 1, color="0.9", label="±1 %")]
     axes.flat[0].legend(handles=handles, fontsize=8, loc="best")
     for ax in list(axes.flat)[len(cases):]:
         ax.set_visible(False)
-    fig.suptitle("μ_M of each cycle against resolve_fronts: step caps (solver.dt_max) and the default",
+    fig.suptitle("μ_M of each cycle against the reference: rf, step caps (solver.dt_max) and the default",
                  fontsize=10)
     fig.tight_layout()
     return save_png(fig, path)
@@ -179,6 +188,8 @@ def parse(argv):
     ap.add_argument("--out", type=Path, default=ROOT / "runs" / "step_cap", help="output folder")
     ap.add_argument("--force", action="store_true", help="replace run folders of a different configuration")
     ap.add_argument("--quick", action="store_true", help="CI size: L/H = 2, H/10, one bulk slip, cap 0.03")
+    ap.add_argument("--report", action="store_true",
+                    help="run nothing: the table and figure from the finished runs in --out (missing ones are listed)")
     a = ap.parse_args(argv)
     known = QUICK_CASES if a.quick else CASES
     names = list(known) if a.quick else [c.strip() for c in a.cases.split(",") if c.strip()]
@@ -200,8 +211,7 @@ def main(argv=None) -> list[dict]:
     a, cases, caps = parse(argv)
     from joblib import Parallel, delayed
     from frictionfem.io.rundir import write_json_atomic, write_text_atomic
-    sets = settings(caps)
-    jobs = [(cn, c, sn, ss) for cn, c in cases.items() for sn, ss in sets.items()]
+    jobs = [(cn, c, sn, ss) for cn, c in cases.items() for sn, ss in settings(caps, c[4]).items()]
     # refuse a foreign run folder before any compute
     from frictionfem import load_config
     for cn, c, sn, ss in jobs:
@@ -212,10 +222,19 @@ def main(argv=None) -> list[dict]:
                 print(f"error: {folder} holds a run of another configuration; use --force to replace it",
                       file=sys.stderr)
                 sys.exit(2)
+    if a.report:
+        done = [j for j in jobs if (a.out / j[0] / j[2] / "summary.json").exists()]
+        for cn, _, sn, _ in jobs:
+            if (cn, sn) not in {(d[0], d[2]) for d in done}:
+                print(f"not run yet: {cn}/{sn}")
+        if not done:
+            print(f"error: no finished run in {a.out}", file=sys.stderr)
+            sys.exit(2)
+        jobs = done
     a.out.mkdir(parents=True, exist_ok=True)
     rows = Parallel(n_jobs=a.jobs, verbose=10 if a.jobs > 1 else 0)(
         delayed(run_one)(cn, c, sn, ss, a.out, a.force) for cn, c, sn, ss in jobs)
-    rows = compare(rows)
+    rows = compare(rows, cases)
     write_json_atomic(a.out / "step_cap.json", {"tol": TOL, "caps": caps, "cases": cases, "rows": rows})
     md = table(rows)
     write_text_atomic(a.out / "step_cap.md", md)

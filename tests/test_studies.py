@@ -91,7 +91,7 @@ def test_step_cap_quick_caps_the_step_and_resumes(tmp_path):
     _run("step_cap.py", tmp_path)
     rep = json.loads((tmp_path / "step_cap.json").read_text())
     rows = {r["setting"]: r for r in rep["rows"]}
-    assert list(rows) == ["rf", "cap_0.03", "default"]
+    assert list(rows) == ["half", "rf", "cap_0.03", "default"]
     for r in rows.values():
         assert r["stop_reason"] == "n_slip_events" and all(0.1 <= m <= 0.38 for m in r["mu_M"])
     dt = np.genfromtxt(tmp_path / "h10_L2_P0.006" / "cap_0.03" / "history.csv", delimiter=",", names=True)["dt"]
