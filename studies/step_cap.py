@@ -138,43 +138,46 @@ def figure(rows: list[dict], path: Path) -> Path:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import NullFormatter
     from frictionfem.io.plots import save_png
     cases = list(dict.fromkeys(r["case"] for r in rows))
+    names = list(dict.fromkeys(r["setting"] for r in rows))
+    colour = {n: f"C{i}" for i, n in enumerate(names)}
     ncol = min(3, len(cases))
     nrow = math.ceil(len(cases) / ncol)
-    fig, axes = plt.subplots(nrow, ncol, figsize=(max(6.4, 4.6 * ncol), 3.6 * nrow + 0.4), squeeze=False)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(max(6.4, 4.6 * ncol), 3.6 * nrow + 0.6), squeeze=False)
     marks = ["o", "s", "^", "D", "v", "P"]
     for ax, c in zip(axes.flat, cases):
-        ax.axhspan(-100 * TOL, 100 * TOL, color="0.9", label="±1 %")
+        ax.axhspan(-100 * TOL, 100 * TOL, color="0.9")
         ax.axhline(0.0, color="k", lw=0.8)
+        f = next((r for r in rows if r["case"] == c and r["setting"] == r["reference"]), None)
         for r in rows:
             if r["case"] != c or r["setting"] == r["reference"] or "rel_diff" not in r:
                 continue
+            col = colour[r["setting"]]
             for i, d in enumerate(r["rel_diff"]):
-                ax.plot(r["n_steps"], 100 * d, marks[i % len(marks)], ms=7, mfc="C0" if i == 0 else "none",
-                        mec="C0" if i == 0 else "C1")
-            ax.annotate(r["setting"], (r["n_steps"], 100 * r["rel_diff"][0]), textcoords="offset points",
-                        xytext=(6, 4), fontsize=8)
+                ax.plot(r["n_steps"], 100 * d, marks[i % len(marks)], ms=7, mfc=col if i == 0 else "none", mec=col)
         lo, hi = ax.get_ylim()
         ax.set_ylim(min(lo, -2.0), max(hi, 2.0))
-        f = next((r for r in rows if r["case"] == c and r["setting"] == r["reference"]), None)
         if f is not None:
-            ax.axvline(f["n_steps"], color="C2", ls="--", lw=1)
-            ax.annotate(f"{f['setting']}'s steps", (f["n_steps"], ax.get_ylim()[0]), textcoords="offset points",
-                        xytext=(3, 4), fontsize=8, color="C2")
+            ax.axvline(f["n_steps"], color=colour[f["setting"]], ls="--", lw=1)
         ax.set_xscale("log")
-        ax.set_title(f"{c} (reference: {'Δt ≤ dt_front/2' if f and f['setting'] == 'half' else 'rf'})", fontsize=10)
+        ax.xaxis.set_minor_formatter(NullFormatter())
+        ref = "Δt ≤ dt_front/2" if f and f["setting"] == "half" else "rf"
+        ax.set_title(f"{c} (reference: {ref}, dashed)", fontsize=10)
         ax.set_xlabel("accepted steps")
         ax.set_ylabel("μ_M against the reference (%)")
-    handles = [plt.Line2D([], [], ls="", marker="o", mfc="C0", mec="C0", label="first cycle"),
-               plt.Line2D([], [], ls="", marker="s", mfc="none", mec="C1", label="later cycles (□ 2nd, △ 3rd)"),
-               plt.Rectangle((0, 0), 1, 1, color="0.9", label="±1 %")]
-    axes.flat[0].legend(handles=handles, fontsize=8, loc="best")
+    handles = [plt.Line2D([], [], ls="", marker="s", mfc=colour[n], mec=colour[n], label=n) for n in names]
+    handles += [plt.Line2D([], [], ls="", marker="o", mfc="0.3", mec="0.3", label="first cycle (filled)"),
+                plt.Line2D([], [], ls="", marker="s", mfc="none", mec="0.3", label="2nd cycle"),
+                plt.Line2D([], [], ls="", marker="^", mfc="none", mec="0.3", label="3rd cycle"),
+                plt.Rectangle((0, 0), 1, 1, color="0.9", label="±1 %")]
+    fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 9), fontsize=8, frameon=False)
     for ax in list(axes.flat)[len(cases):]:
         ax.set_visible(False)
     fig.suptitle("μ_M of each cycle against the reference: rf, step caps (solver.dt_max) and the default",
                  fontsize=10)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.06, 1, 1))
     return save_png(fig, path)
 
 

@@ -103,7 +103,8 @@ KEYS = {
         "adaptive": B(True, "implicit: adapt the step (false = every step is solver.dt_max, no step control: a "
                       "reference run)"),
         "resolve_fronts": B(False, "implicit: cap the step at dt_front (a quarter of one element's shear-wave "
-                            "transit time): mu_M converged in the time step, ~10x more steps"),
+                            "transit time), ~10x more steps: mu_M converged in the time step at P_ext = 0.006 "
+                            "(H/20, H/40), not at H/20, P_ext = 0.012 (README, 'A step cap in time units')"),
         "front_steps": F(0.0, "implicit: cap the step at front_steps x dt_front (dt_front: a quarter of one element's "
                          "shear-wave transit time; 0: no cap; resolve_fronts = true is a cap of 1)", 0.0, 64.0),
         "rtol": F(5e-4, "adaptive step tolerance (F_T/F_N may change by rtol·mu_S per step)", 0.0, 1.0,
