@@ -20,12 +20,12 @@ A v₁ = b + ρ (ρ the base and rod reactions) with A = a_M M + C + c_u K gives
 C v₁ = b + ρ − a_M m v₁ − (K u₁ − K d), exact up to round-off.
 
 ``bdf2_fused_step``
-    the whole step in one compiled call: the right-hand side, both back-substitutions with
+    the step up to its new state in one compiled call: the right-hand side, both back-substitutions with
     the banded Cholesky factor (:func:`frictionfem.block.linsolve.band_solve`: LAPACK's pbtrs,
     as in the separate calls), the base stick/slip/contact solve
-    (:func:`frictionfem.block.interface._solve`), the update, K u₁ (:func:`csr_matvec`) and the
-    budget.  It removes the Python between the parts (about 0.5 ms a step at H/20, a quarter
-    of a ``resolve_fronts`` step; measured by ``studies/bench_block.py --only f``).
+    (:func:`frictionfem.block.interface._solve`) and the update, without the Python between them.
+    K u₁ and :func:`bdf2_budget` follow as before: a CSR loop in numba took 258 against 98 µs for
+    scipy's product at H/20 (620 against 338 µs at H/40, best of 5 × 500).
 
 All are checked against the plain numpy step in ``tests/test_block.py``.
 """
@@ -178,41 +178,26 @@ def bdf2_budget(dt, P1, u, u1, v, v1, v_prev, b, Kd, Ku1, R, m, m_x, f_top, F, P
 
 
 @njit(cache=True)
-def csr_matvec(ptr, idx, dat, x):
-    """y = K x for K in CSR form (ptr, idx, dat)."""
-    n = ptr.size - 1
-    y = np.empty(n)
-    for i in range(n):
-        s = 0.0
-        for k in range(ptr[i], ptr[i + 1]):
-            s += dat[k] * x[idx[k]]
-        y[i] = s
-    return y
-
-
-@njit(cache=True)
-def bdf2_fused_step(dt, P1, U1, u, u_prev, v, v_prev, Ku, Ku_prev, m, m_x, f_top, F, P, rod_x, rod_locP,
+def bdf2_fused_step(dt, P1, U1, u, u_prev, v, v_prev, Ku, Ku_prev, m, f_top, F, P, rod_x, rod_locP,
                     fz_x, fz_locP, base_x, base_z, b_loc, bz_loc, bl, apft_ptr, apft_idx, apft_dat,
-                    apf_ptr, apf_idx, apf_dat, app_ptr, app_idx, app_dat, k_ptr, k_idx, k_dat,
+                    apf_ptr, apf_idx, apf_dat, app_ptr, app_idx, app_dat,
                     cb, X, use_X, S, v0, s0, law, mu_S, mu_K, v_c, unilateral, tol, max_iter):
-    """One whole BDF2 step (module docstring).  Returns (code, iterations, tensile node, u1, v1, Ku1,
-    f, N, state, F_T, budget): code 0 = done, 1–3 = the base solve failed (the codes of
+    """A BDF2 step up to the new state (module docstring).  Returns (code, iterations, tensile node,
+    u1, v1, f, N, state, F_T, b, Kd, R): code 0 = done, 1–3 = the base solve failed (the codes of
     :func:`frictionfem.block.interface._solve`), 4 = a base normal force turned tensile under
-    bilateral contact at node ``tensile`` (N is returned), 5 = LAPACK's pbtrs failed; budget = the tuple of
-    :func:`bdf2_budget`, or zeros when code ≠ 0."""
+    bilateral contact at node ``tensile`` (N is returned), 5 = LAPACK's pbtrs failed; b, Kd, R are
+    what :func:`bdf2_budget` needs with K u₁ (empty when code ≠ 0)."""
     bF, b, d, Kd, vP = bdf2_rhs(dt, P1, U1, u, u_prev, v, v_prev, Ku, Ku_prev, m, f_top, F, P,
                                 rod_x, rod_locP, fz_x, fz_locP, apft_ptr, apft_idx, apft_dat)
     empty = np.empty(0)
-    zero = (0.0, 0.0, 0.0, 0.0, 0.0, empty, 0.0, 0.0, 0, False, False, 0.0, 0.0, 0.0)
-    nbl = bl.size
-    V_tr = np.zeros(nbl)
     if use_X:
         V_tr = np.dot(X.T, bF)            # BLAS gemv, as X.T @ bF in numpy
     else:
         w, info = band_solve(cb, bF)
         if info != 0:
-            return 5, 0, -1, empty, empty, empty, empty, empty, np.zeros(0, np.int8), 0.0, zero
-        for j in range(nbl):
+            return 5, 0, -1, empty, empty, empty, empty, np.zeros(0, np.int8), 0.0, empty, empty, empty
+        V_tr = np.empty(bl.size)
+        for j in range(bl.size):
             V_tr[j] = w[bl[j]]
     nb = base_z.size
     vz_target = np.empty(nb)
@@ -222,7 +207,7 @@ def bdf2_fused_step(dt, P1, U1, u, u_prev, v, v_prev, Ku, Ku_prev, m, m_x, f_top
     f = Fo[:nb].copy()
     N = Fo[nb:].copy()
     if code != 0:
-        return code, it, -1, empty, empty, empty, f, N, state, 0.0, zero
+        return code, it, -1, empty, empty, f, N, state, 0.0, empty, empty, empty
     if not unilateral and P1 > 0.0:
         imin = -1
         nmin = 0.0
@@ -230,20 +215,17 @@ def bdf2_fused_step(dt, P1, U1, u, u_prev, v, v_prev, Ku, Ku_prev, m, m_x, f_top
             if N[j] < nmin:
                 imin, nmin = j, N[j]
         if imin >= 0:
-            return 4, it, imin, empty, empty, empty, f, N, state, 0.0, zero
+            return 4, it, imin, empty, empty, f, N, state, 0.0, empty, empty, empty
     rhsF = bF.copy()
     for j in range(nb):
         rhsF[b_loc[j]] += f[j]
         rhsF[bz_loc[j]] += N[j]
     vF, info = band_solve(cb, rhsF)
     if info != 0:
-        return 5, it, -1, empty, empty, empty, f, N, state, 0.0, zero
+        return 5, it, -1, empty, empty, f, N, state, 0.0, empty, empty, empty
     contact = np.empty(nb, np.bool_)
     for j in range(nb):
         contact[j] = state[j] != 2
     u1, v1, R, F_T = bdf2_update(dt, U1, vF, vP, b, d, F, P, apf_ptr, apf_idx, apf_dat, app_ptr, app_idx,
                                  app_dat, rod_x, rod_locP, base_z, contact, unilateral)
-    Ku1 = csr_matvec(k_ptr, k_idx, k_dat, u1)
-    budget = bdf2_budget(dt, P1, u, u1, v, v1, v_prev, b, Kd, Ku1, R, m, m_x, f_top, F, P, rod_x, rod_locP,
-                         base_x, base_z, b_loc, bz_loc, f, N, s0, state, v0)
-    return 0, it, -1, u1, v1, Ku1, f, N, state, F_T, budget
+    return 0, it, -1, u1, v1, f, N, state, F_T, b, Kd, R

@@ -25,8 +25,9 @@ Per step: the base velocities with no base forces (one back-substitution, or X�
 X = A⁻¹E kept per level when X is small), the condensed stick/slip/contact solve on the base
 nodes (:mod:`.interface`, exact stick), one back-substitution for the whole field.  Stick
 means v₁ = 0 at that node; contact means u_z,1 = 0.  A BDF2 step with a banded factor runs
-as one compiled call (:func:`.step_kernels.bdf2_fused_step`: the same LAPACK back-substitutions,
-base solve and vector work, without the Python between them; ``ImplicitStepper.fused = False``
+in one compiled call up to its new state (:func:`.step_kernels.bdf2_fused_step`: the same LAPACK
+back-substitutions, base solve and update, without the Python between them), then K u₁ (scipy) and
+the compiled budget; ``ImplicitStepper.fused = False``
 runs the parts as separate calls, as before issue 16).  Per level of the
 ladder: one banded Cholesky factorisation and the base condensation S = (EᵀA⁻¹E)⁻¹, the
 latter by blocked solves for all base unit vectors at once
@@ -150,7 +151,7 @@ class ImplicitStepper:
     # the base condensation solves for the base unit vectors in column blocks of at most this
     # size (two such arrays live at once): 64 MB keeps L/H = 16 at H/40 to 160 columns a block
     condense_bytes = 64 * 2 ** 20
-    # the default BDF2 step runs as one compiled call (step_kernels.bdf2_fused_step) when the
+    # the default BDF2 step runs in one compiled call up to K u1 (step_kernels.bdf2_fused_step) when the
     # step matrix has a banded factor; False keeps the parts as separate calls (the algorithm
     # before, kept for studies/bench_block.py --only f and for the tests)
     fused = True
@@ -197,7 +198,7 @@ class ImplicitStepper:
             self.dt_min = min(self.dt_min, 0.5 * self.dt_max)
         # seconds: factorisation and condensation per ladder level, back-substitutions, the
         # base solve, every step() call in total (accepted and rejected) and the rejected ones
-        self.timing = {"factorise": 0.0, "condense": 0.0, "solve": 0.0, "interface": 0.0,
+        self.timing = {"factorise": 0.0, "condense": 0.0, "solve": 0.0, "interface": 0.0, "fused": 0.0,
                        "step_total": 0.0, "rejected": 0.0}
         self.n_factorisations = 0
         self.rejections = {"interface": 0, "ratio": 0, "velocity": 0, "switch": 0}
@@ -376,17 +377,16 @@ class ImplicitStepper:
         """The constant arguments of :func:`.step_kernels.bdf2_fused_step` at this level (kept)."""
         fa = lev.get("fused")
         if fa is None:
-            ops, a = self.ops, self._arr
+            ops = self.ops
             X = lev["X"]
             use_X = X is not None
             law, mu_S, mu_K, v_c = self._fargs
             from ..friction import law_index
-            K = a["K"]
             apft, apf, app = lev["APF_T"], lev["APF"], lev["APP"]
-            fa = (ops.m, self.m_x, ops.f_top, self.F, self.P, ops.rod_x, self.rod_locP, ops.fixed_z_extra,
+            fa = (ops.m, ops.f_top, self.F, self.P, ops.rod_x, self.rod_locP, ops.fixed_z_extra,
                   self.zx_locP, ops.base_x, ops.base_z, self.b_loc, self.bz_loc, lev["bl"],
                   apft.indptr, apft.indices, apft.data, apf.indptr, apf.indices, apf.data,
-                  app.indptr, app.indices, app.data, K.indptr, K.indices, K.data, lev["lu"].cb,
+                  app.indptr, app.indices, app.data, lev["lu"].cb,
                   X if use_X else np.zeros((0, 0)), use_X, np.ascontiguousarray(lev["S"]))
             fa = (fa, (law_index(law), float(mu_S), float(mu_K), float(v_c), bool(self.unilateral),
                        float(self.tol), int(self.max_iter)))
@@ -394,7 +394,8 @@ class ImplicitStepper:
         return fa
 
     def _step_fused(self, lev, t, u, v, u_prev, v_prev, v0, s0, Ku, Ku_prev):
-        """The default step in one compiled call (:func:`.step_kernels.bdf2_fused_step`): the same
+        """The default step in one compiled call up to the new state (:func:`.step_kernels.bdf2_fused_step`),
+        then K u₁ and the budget: the same
         equations and parts as :meth:`_step_bdf2`, without the Python between them."""
         L = self.loading
         dt = lev["dt"]
@@ -403,16 +404,20 @@ class ImplicitStepper:
         U1 = L.U(t1)
         const, fr = self._fused_args(lev)
         ts = time.perf_counter()
-        code, it, itens, u1, v1, Ku1, f, N, state, F_T, bud = bdf2_fused_step(
+        code, it, itens, u1, v1, f, N, state, F_T, b, Kd, R = bdf2_fused_step(
             dt, P1, U1, u, u_prev, v, v_prev, Ku, Ku_prev, *const, v0, s0, *fr)
-        self.timing["fused"] = self.timing.get("fused", 0.0) + (time.perf_counter() - ts)
+        self.timing["fused"] += time.perf_counter() - ts
         if code == 4:
             self._tensile(itens, N, t1)
         if code == 5:
             raise ValueError("pbtrs failed in the fused step")
         raise_for_code(code, it, self.max_iter)
+        ops = self.ops
+        Ku1 = self._arr["K"] @ u1
         (dW_rod, dW_top, dD_visc, dD_fric, mom_rate, vb, vmax, dvb, nswitch, all0, all1, f_sum, N_sum,
-         vb_max) = bud
+         vb_max) = bdf2_budget(
+            dt, P1, u, u1, v, v1, v_prev, b, Kd, Ku1, R, ops.m, self.m_x, ops.f_top, self.F, self.P,
+            ops.rod_x, self.rod_locP, ops.base_x, ops.base_z, self.b_loc, self.bz_loc, f, N, s0, state, v0)
         return dict(t=t1, dt=dt, u=u1, v=v1, U=U1, F_T=F_T, P=P1, f=f, N=N, vb=vb, mom_rate=mom_rate,
                     s=state, it=it, Ku=Ku1, dW_rod=dW_rod, dW_top=dW_top,
                     dD_visc=dD_visc, dD_fric=dD_fric, dD_num=0.0,
@@ -422,7 +427,7 @@ class ImplicitStepper:
     def _step_bdf2(self, lev, t, u, v, u_prev, v_prev, v0, s0, Ku, Ku_prev):
         """The default step (BDF2 with K u kept): the vector work in two compiled passes
         (:mod:`.step_kernels`), the same equations as the numpy path of :meth:`step`; with
-        :attr:`fused` and a banded factor, the whole step in one compiled call (:meth:`_step_fused`)."""
+        :attr:`fused` and a banded factor, the step up to its new state in one compiled call (:meth:`_step_fused`)."""
         if self.fused and hasattr(lev["lu"], "cb"):
             return self._step_fused(lev, t, u, v, u_prev, v_prev, v0, s0, Ku, Ku_prev)
         ops, L, a = self.ops, self.loading, self._arr
