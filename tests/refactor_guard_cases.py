@@ -1,5 +1,5 @@
 """Cases of the refactoring guard (tests/test_refactor_guard.py): small runs of every model
-through its CLI command, whose summaries were recorded before the refactor of issue 15.
+through its CLI command, whose summaries were recorded from the code before a refactor.
 
 ``python tests/refactor_guard_cases.py`` rewrites ``tests/data/refactor_guard.json`` from the
 current code; do that only when a change of the outputs is intended and reviewed.
@@ -30,8 +30,11 @@ CASES = {
                          "oned.n_nodes=41", "friction.law=exponential", "output.plots=false"],
     "gw": ["gw", "models/gw_incommensurate.toml"],
     "impact": ["impact", "models/cellulose_acetate.toml", "impact.n_v=5", "impact.n_angles=5"],
-    "shear": ["shear", "models/granular_shear.toml", "grains.n=60", "cell.Lx=10", "run.t_pack=500",
-              "run.t_shear=3000", "run.t_transient=500"],
+    # the sheared layer is chaotic: a one-ulp difference (numpy's AVX-512 and AVX2 reductions round
+    # differently) grows about tenfold every 10 time units, to 10 % by t = 3500.  The guard runs it on a
+    # horizon where that difference is still ~3e-13, far below the comparison's 1e-9 (SHEAR_HORIZON).
+    "shear": ["shear", "models/granular_shear.toml", "grains.n=60", "cell.Lx=10", "run.t_pack=30",
+              "run.t_shear=30", "run.t_transient=5"],
 }
 #: summary keys that measure the machine, not the model
 VOLATILE = {"run_dir", "wall_time_s", "timing", "wall_time", "elapsed_s", "steps_per_second", "particle_steps_per_s"}
@@ -46,11 +49,13 @@ def strip(obj):
     return obj
 
 
-def run_case(name: str, out: Path) -> dict:
+def run_case(name: str, out: Path, extra: tuple[str, ...] = ()) -> dict:
+    """Run case ``name`` (with the ``extra`` ``--set`` items after its own) into ``out``; its summary."""
     from typer.testing import CliRunner
 
     from frictionfem.cli import app
     cmd, model, *sets = CASES[name]
+    sets = [*sets, *extra]
     args = [cmd, str(ROOT / model)]
     for s in sets:
         args += ["--set", s]

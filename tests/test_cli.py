@@ -39,7 +39,7 @@ def test_run_folder_contents(run_dir):
     assert s["F_N"] == pytest.approx(0.006 * 1.0)
     for key in ("work_in", "elastic", "kinetic", "viscous", "friction", "residual_rel"):
         assert key in s["energy"]
-    # rupture fronts per event (issue 19): the bulk slip is there, nucleating on the base, and its
+    # rupture fronts per event: the bulk slip is there, nucleating on the base, and its
     # speed class agrees with its largest speed against the material's wave speeds
     fr = s["fronts"]
     c = fr["wave_speeds"]

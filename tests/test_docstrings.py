@@ -1,4 +1,4 @@
-"""Every public function, class and method of frictionfem has a docstring (issue 20).
+"""Every public function, class and method of frictionfem has a docstring.
 
 The public API of a module is its ``__all__`` when it has one, otherwise every name not starting
 with an underscore that the module itself defines (functions, classes, numba-compiled functions);

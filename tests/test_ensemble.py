@@ -1,4 +1,4 @@
-"""Ensembles of the block (issue 17 item 3): ``frictionfem run --ensemble N`` and ``ensemble = N`` in a sweep.
+"""Ensembles of the block: ``frictionfem run --ensemble N`` and ``ensemble = N`` in a sweep.
 
 N copies of one run, member i with its top pressure per node multiplied by (1 + EPS·ξ_i),
 ξ ~ N(0, 1) from default_rng(seed + i).  Checked: one member at EPS = 0 is the plain run, bit for

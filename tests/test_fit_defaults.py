@@ -1,4 +1,4 @@
-"""`frictionfem fit RESULTS.csv` with no options works on every shipped sweep (issue 17, item 4).
+"""`frictionfem fit RESULTS.csv` with no options works on every shipped sweep.
 
 Each shipped sweep file (models/sweep_*.toml) is run in a quick form: the same base model, kind
 and varied keys (so the same grouping question), with a coarse mesh / few nodes, a fast push, 3

@@ -1,4 +1,4 @@
-"""Rupture-front kinematics (issue 19): the pure front analysis on synthetic switch times with a
+"""Rupture-front kinematics: the pure front analysis on synthetic switch times with a
 known speed, the wave speeds against closed forms, the in-kernel recording of the explicit
 switch times, and a head-on case whose front is carried by the P wave.
 
@@ -30,7 +30,7 @@ WS = wave_speeds(1.0, 0.34, 1.0, "strain")
 
 # -- wave speeds -------------------------------------------------------------------------
 def test_wave_speeds_against_closed_forms():
-    # plane strain, ν = 0.34: the issue's c_p = 1.24, c_s = 0.61
+    # plane strain, ν = 0.34: c_p = 1.24, c_s = 0.61
     assert WS["c_s"] == pytest.approx(math.sqrt(1 / (2 * 1.34)), rel=1e-14)
     assert WS["c_p"] == pytest.approx(math.sqrt(0.66 / (1.34 * 0.32)), rel=1e-14)
     # Rayleigh: ν = 0.25 (c_p = √3 c_s) gives c_R/c_s = √(2 − 2/√3) exactly

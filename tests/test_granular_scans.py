@@ -1,4 +1,4 @@
-"""studies/granular_scans.py (issue 18): the analysis and its verdict rules against synthetic runs whose truth
+"""studies/granular_scans.py: the analysis and its verdict rules against synthetic runs whose truth
 is known exactly (power-law slip sizes of a given β′, friction forces on a given line), and the quick mode
 end to end."""
 
@@ -125,6 +125,7 @@ def test_cost_to_settle_scales_with_the_missing_events_and_the_velocity():
     assert c["core_hours_more"] == pytest.approx(c["core_hours"] * (500 - 100) / 500)
 
 
+@pytest.mark.slow
 def test_quick_mode_end_to_end(tmp_path):
     res = subprocess.run([sys.executable, str(ROOT / "studies" / "granular_scans.py"), "--quick", "--out",
                           str(tmp_path / "q"), "--n-boot", "200"], capture_output=True, text=True, timeout=600, cwd=ROOT)

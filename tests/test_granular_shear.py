@@ -2,7 +2,7 @@
 force-scheme module, momentum balance, the stick-slip/steady-sliding transition, the power-law fitter,
 determinism, the config and the command.
 
-References are closed forms, conservation laws, the independent binary-impact integrator of issue 7
+References are closed forms, conservation laws, the independent binary-impact integrator (frictionfem.granular.integrators)
 (Gear 5th order with located contact ends) or synthetic data of known law — never numbers this engine
 produced.  Tiny cells (60 grains) keep the whole file well under a minute.
 """
@@ -29,7 +29,7 @@ R, M = 0.5, 1.0                       # disk radius and mass of the collision te
 
 # ----------------------------------------------------------------------------- collisions
 def _release(law, xi, xid):
-    """> 0 while the contact carries force: the force-scheme module's criterion (issue 7,
+    """> 0 while the contact carries force: the force-scheme module's criterion (
     integrators._release): ξ, or the unclipped force once the grains separate (no attraction)."""
     if xid >= 0 or xi <= 0:
         return xi
@@ -204,7 +204,7 @@ def test_stick_slip_at_soft_spring_and_slow_drive_steady_sliding_at_fast_drive()
       fluctuates: drops are found, but none from rest);
     * k = 1, v = 1e-3: a stiff spring suppresses the plate's stick-slip — it never rests — although the
       force now shows many drops (the layer's internal avalanches, transmitted by the stiff spring).
-      The issue's wording "k large and v small → stick-slip" holds only for those force drops.
+      The wording "k large and v small → stick-slip" holds only for those force drops.
     """
     _, slow = _run(_cfg(0.003, 1e-3, 20000.0, 2000.0))
     assert slow["stick_fraction"] > 0.3
@@ -395,6 +395,7 @@ def test_config_refuses_unknown_keys_and_out_of_range_values_naming_them():
     assert cfg.grains.distribution == "power_law"
 
 
+@pytest.mark.slow
 def test_shear_command_through_typer_writes_the_run_folder(tmp_path):
     app = typer.Typer()
     app.command()(shear_command)
@@ -419,7 +420,7 @@ def test_shear_command_through_typer_writes_the_run_folder(tmp_path):
     assert r.exit_code == 2 and "plate.v" in r.output and not (tmp_path / "bad").exists()
 
 
-# ----------------------------------------------------------------------------- the parallel engine (issue 18)
+# ----------------------------------------------------------------------------- the parallel engine
 def _random_packing(n=400, seed=7, Lx=16.0, phi=0.9):
     """Disks (d = 0.5-1.2) at random in a periodic strip at area fraction phi (many overlaps, some deep),
     random velocities and spins: a state with contacts of every kind for the force tests."""

@@ -15,6 +15,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "studies"))
 
 
+@pytest.mark.slow
 def test_law_oned_quick(tmp_path, capsys):
     import law_oned
     law_oned.main(["--quick", "--out", str(tmp_path), "--jobs", "2"])

@@ -1,4 +1,4 @@
-"""Every registered friction law through every integrator (issue 15): the implicit block, the
+"""Every registered friction law through every integrator: the implicit block, the
 explicit block and the 1D sheet each run a small case with the law, and the base tractions they
 record must obey that law node by node.
 

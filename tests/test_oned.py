@@ -51,7 +51,7 @@ def test_mu_M_theory_never_leaves_the_physical_range():
     """μ_M_theory stays in [μ_K, μ_S] and names the bound it hits.  Exact limits: the virgin linear
     theory is μ_S·ℓ_c/L in the adiabatic limit (V → 0), so it falls below μ_K exactly when
     ℓ_c < L·μ_K/μ_S (closed-form ℓ_c); there the bound is μ_K, elsewhere the formula itself.  The
-    issue's case: the default model at P = 0.064 (linear formula 0.093 < μ_K = 0.1)."""
+    case: the default model at P = 0.064 (linear formula 0.093 < μ_K = 0.1)."""
     pr = dict(T.params_from_config(_cfg()), V=0.0)
     L = 4.0
     for P in np.geomspace(0.002, 0.3, 9):

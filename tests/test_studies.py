@@ -31,7 +31,7 @@ def test_oned_vs_fem_quick(tmp_path):
 
 @pytest.mark.parametrize("script", ["load_sweep.py", "size_sweep.py", "collapse.py", "katano_two_lines.py",
                                     "gw_vs_bem.py", "scales.py", "force_schemes.py",
-                                    "granular_shear.py"])
+                                    pytest.param("granular_shear.py", marks=pytest.mark.slow)])
 def test_study_quick_mode_writes_figures_and_a_table(tmp_path, script):
     _run(script, tmp_path)
     written = [p for p in tmp_path.rglob("*") if p.is_file()]
