@@ -8,10 +8,14 @@ Python API of the block model::
     result.summary["mu_M_first"]
 """
 
-from .block.config import Config, load_config, validate
+from ._lazy import lazy_exports as _lazy_exports
 from .schema import ConfigError
 
 __version__ = "0.1.0"
+
+# the block's config (and with it the friction laws and numba) loads on first use
+__getattr__, __dir__ = _lazy_exports(__name__, {"Config": ".block.config", "load_config": ".block.config",
+                                               "validate": ".block.config"})
 
 
 def simulate(config, out=None, force=False, progress=False):

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -430,6 +431,38 @@ def fit_rows(rows: Sequence[dict], x: str = "F_N", y: str = "mu_M_steady", by: s
         if c not in columns:
             raise FitError(f"--{opt}: unknown column {c!r}; available columns: {', '.join(columns)}")
     y0_mode = y0
+    y0 = _parse_y0(y0, columns)
+    rows = [r for r in rows if r.get("status", "ok") in ("ok", "")]
+    if not rows:
+        raise FitError("no finished (status ok) points")
+    free = y0 == "free"
+    by_keys, by_choice = _grouping(rows, columns, x, by_keys, varied, varied_source)
+    prepared, n_rows = _prepare_groups(rows, by_keys, x, y, y0, free)
+    explicit_range = xmin is not None or xmax is not None
+    ell_col, ell_choice, group_ell = _front_choice(prepared, columns, x, y, free, ell, explicit_range, ell_auto,
+                                                   ell_off)
+    spec = _GroupFit(columns, x, y, free, xmin, xmax, explicit_range, group_ell is not None, ell_col, ell_choice,
+                     weighted, n_boot, seed)
+    one = len(by_keys) == 1
+    out = {"x": x, "y": y, "by": (by_keys[0] if one else (by_keys or None)), "by_keys": by_keys,
+           "by_choice": by_choice, "y0": y0_mode, "ell": ell_col, "ell_choice": ell_choice,
+           "model": f"{y} = y0 + C * {x}^a", "groups": []}
+    for gi, (g, grows, y0val, err) in enumerate(prepared):
+        gv = (g[0] if one else list(g)) if by_keys else None
+        res: dict[str, Any] = {"group": gv, "label": _label(by_keys, gv), "n_total": len(grows),
+                               "n_rows": n_rows[g]}
+        if err is not None:
+            res.update(status="failed", error=err)
+        else:
+            g_ell = group_ell[gi] if group_ell is not None else ell_col
+            _fit_group(res, grows, n_rows[g], y0val, g_ell, spec)
+        out["groups"].append(res)
+    return out
+
+
+def _parse_y0(y0, columns: list[str]):
+    """``y0`` of :func:`fit_rows` as used: ``"free"``, a column name, or a number (a numeric string
+    converted); a string that is none of them is refused naming the columns."""
     if isinstance(y0, str) and y0 not in ("free",):
         try:
             y0 = float(y0)
@@ -437,11 +470,12 @@ def fit_rows(rows: Sequence[dict], x: str = "F_N", y: str = "mu_M_steady", by: s
             if y0 not in columns:
                 raise FitError(f"--y0 {y0!r}: neither 'free', a number nor a column; available columns: "
                                f"{', '.join(columns)}") from None
-    rows = [r for r in rows if r.get("status", "ok") in ("ok", "")]
-    if not rows:
-        raise FitError("no finished (status ok) points")
-    free = y0 == "free"
-    # the grouping
+    return y0
+
+
+def _grouping(rows, columns: list[str], x: str, by_keys, varied, varied_source):
+    """(group-by columns, how they were chosen) of :func:`fit_rows`: the given ones, or with ``by_keys``
+    None the sweep's varied keys other than x (:func:`default_by`)."""
     if by_keys is None:
         if varied is None:
             varied, src = varied_keys(columns)
@@ -449,10 +483,14 @@ def fit_rows(rows: Sequence[dict], x: str = "F_N", y: str = "mu_M_steady", by: s
             src = varied_source or "given"
         varied = [v for v in varied if v in columns]
         by_keys, left_out = default_by(rows, x, varied)
-        by_choice = {"mode": "auto", "varied": list(varied), "varied_source": src, "by": by_keys,
-                     "left_out": left_out}
-    else:
-        by_choice = {"mode": "explicit" if by_keys else "none", "by": by_keys}
+        return by_keys, {"mode": "auto", "varied": list(varied), "varied_source": src, "by": by_keys,
+                         "left_out": left_out}
+    return by_keys, {"mode": "explicit" if by_keys else "none", "by": by_keys}
+
+
+def _prepare_groups(rows, by_keys, x: str, y: str, y0, free: bool):
+    """The groups of :func:`fit_rows` in order: ([(group value, rows with finite y sorted by x, y0 value
+    or None, error or None)], {group value: rows before the finite-y filter})."""
     groups: dict[Any, list] = {}
     for r in rows:
         groups.setdefault(tuple(_gval(r.get(b)) for b in by_keys), []).append(r)
@@ -476,8 +514,12 @@ def fit_rows(rows: Sequence[dict], x: str = "F_N", y: str = "mu_M_steady", by: s
         elif not free:
             y0val = float(y0)
         prepared.append((g, grows, y0val, err))
-    # the front column
-    explicit_range = xmin is not None or xmax is not None
+    return prepared, n_rows
+
+
+def _front_choice(prepared, columns: list[str], x: str, y: str, free: bool, ell, explicit_range: bool,
+                  ell_auto: bool, ell_off: bool):
+    """(front column, how it was chosen, the automatic choice per group or None) of :func:`fit_rows`."""
     group_ell = None            # the automatic choice per group
     if explicit_range:
         ell_col, ell_choice = None, {"mode": "xmin/xmax", "chosen": None,
@@ -490,78 +532,94 @@ def fit_rows(rows: Sequence[dict], x: str = "F_N", y: str = "mu_M_steady", by: s
         group_ell = [next(per) if e is None else None for *_, e in prepared]
     else:
         ell_col, ell_choice = ell, {"mode": "explicit", "chosen": ell, "reason": "given"}
+    return ell_col, ell_choice, group_ell
+
+
+@dataclass(frozen=True)
+class _GroupFit:
+    """What every group's fit in :func:`fit_rows` shares: the columns, the options, the front choice."""
+
+    columns: list
+    x: str
+    y: str
+    free: bool
+    xmin: Any
+    xmax: Any
+    explicit_range: bool
+    auto_ell: bool              # the front column was chosen per group (``ell = "auto"``)
+    ell_col: Any
+    ell_choice: dict
+    weighted: Any
+    n_boot: int
+    seed: int
+
+
+def _fit_group(res: dict, grows, n_rows: int, y0val, g_ell, spec: _GroupFit) -> None:
+    """Fit one group of :func:`fit_rows` into ``res``: its range (front column ``g_ell`` or the
+    explicit x range), its points, the :func:`power_fit` results (or ``status = "failed"`` with the
+    reason) and the local slopes.  ``n_rows``: the group's finished rows before the finite-y filter."""
+    columns, x, y, free, xmin, xmax = spec.columns, spec.x, spec.y, spec.free, spec.xmin, spec.xmax
+    explicit_range, auto_ell, ell_col, ell_choice = spec.explicit_range, spec.auto_ell, spec.ell_col, spec.ell_choice
+    weighted, n_boot, seed = spec.weighted, spec.n_boot, spec.seed
     n_min = 4 if free else 3
-    one = len(by_keys) == 1
-    out = {"x": x, "y": y, "by": (by_keys[0] if one else (by_keys or None)), "by_keys": by_keys,
-           "by_choice": by_choice, "y0": y0_mode, "ell": ell_col, "ell_choice": ell_choice,
-           "model": f"{y} = y0 + C * {x}^a", "groups": []}
-    for gi, (g, grows, y0val, err) in enumerate(prepared):
-        gv = (g[0] if one else list(g)) if by_keys else None
-        res: dict[str, Any] = {"group": gv, "label": _label(by_keys, gv), "n_total": len(grows),
-                               "n_rows": n_rows[g]}
-        if err is not None:
-            res.update(status="failed", error=err)
-            out["groups"].append(res)
-            continue
-        xv, yv = _col(grows, x), _col(grows, y)
-        sig_all = _col(grows, y + "_stderr") if (y + "_stderr") in columns else None
-        g_ell = group_ell[gi] if group_ell is not None else ell_col
-        m, rinfo = select_range(grows, x, xmin, xmax, g_ell)
-        rinfo["front_column"] = None if explicit_range else g_ell
-        if group_ell is not None and g_ell is None:
-            rinfo["rule"] = "all points (no front column qualifies in this group: see ell_choice)"
-        # points that cannot enter the log-log fit
-        u = _usable(grows, x, y, y0val, free, m)
-        rinfo["n_dropped"] = int(m.sum() - u.sum())
-        if rinfo["n_dropped"]:
-            rinfo["dropped"] = "y - y0 <= 0" if not free else "non-finite"
-        m = u
-        used = xv[m]
-        rinfo.update(n_points=int(m.sum()), x_min_used=float(used.min()) if used.size else None,
-                     x_max_used=float(used.max()) if used.size else None)
-        res["range"] = rinfo
-        use_w = weighted
-        if use_w is None:
-            use_w = sig_all is not None and m.any() and bool(np.all(np.isfinite(sig_all[m]) & (sig_all[m] > 0)))
-        if use_w and sig_all is None:
-            res.update(status="failed", error=f"weighted fit asked but no column {y}_stderr")
-            out["groups"].append(res)
-            continue
-        sig = sig_all[m] if use_w else None
-        res["points"] = [{"x": float(a), "y": float(b), "in_range": bool(c),
-                          "stderr": (float(sig_all[i]) if sig_all is not None and math.isfinite(sig_all[i]) else None)}
-                         for i, (a, b, c) in enumerate(zip(xv, yv, m))]
-        try:
-            if m.sum() < n_min:
-                why = (f"only {int(m.sum())} point(s) with finite {x} > 0, finite {y}"
-                       + ("" if free else f" and {y} - y0 > 0") + f" in the range ({rinfo['rule']})"
-                       + (f", {rinfo['n_dropped']} dropped for {rinfo['dropped']}" if rinfo["n_dropped"] else "")
-                       + f": a fit needs {n_min}"
-                       + (f" ({n_rows[g] - len(grows)} of the group's {n_rows[g]} finished point(s) have no "
-                          f"finite {y})" if n_rows[g] > len(grows) else ""))
-                if ell_choice.get("mode") == "explicit":
-                    alts = [c for c in FRONT_COLUMNS if c in columns and c != ell_col]
-                    why += (f"; try another front column (--ell {' / '.join(alts)}), the automatic one "
-                            "(--ell auto), --ell none or an explicit --xmin/--xmax") if alts else ""
-                raise FitError(why)
-            if np.unique(xv[m]).size < 2:
-                raise FitError(f"all {int(m.sum())} points in the range have the same {x}: no slope")
-            f = power_fit(xv[m], yv[m], y0val, sig, n_boot=n_boot, seed=seed)
-            res.update(status="ok", **f)
-        except FitError as e:
-            res.update(status="failed", error=str(e))
-            f = None
-        y0_for_slopes = (f["y0"] if f else (y0val if y0val is not None else math.nan))
-        res["local_slopes"] = local_slopes(xv, yv, y0_for_slopes, sig_all) if math.isfinite(y0_for_slopes) else []
-        out["groups"].append(res)
-    return out
+    xv, yv = _col(grows, x), _col(grows, y)
+    sig_all = _col(grows, y + "_stderr") if (y + "_stderr") in columns else None
+    m, rinfo = select_range(grows, x, xmin, xmax, g_ell)
+    rinfo["front_column"] = None if explicit_range else g_ell
+    if auto_ell and g_ell is None:
+        rinfo["rule"] = "all points (no front column qualifies in this group: see ell_choice)"
+    # points that cannot enter the log-log fit
+    u = _usable(grows, x, y, y0val, free, m)
+    rinfo["n_dropped"] = int(m.sum() - u.sum())
+    if rinfo["n_dropped"]:
+        rinfo["dropped"] = "y - y0 <= 0" if not free else "non-finite"
+    m = u
+    used = xv[m]
+    rinfo.update(n_points=int(m.sum()), x_min_used=float(used.min()) if used.size else None,
+                 x_max_used=float(used.max()) if used.size else None)
+    res["range"] = rinfo
+    use_w = weighted
+    if use_w is None:
+        use_w = sig_all is not None and m.any() and bool(np.all(np.isfinite(sig_all[m]) & (sig_all[m] > 0)))
+    if use_w and sig_all is None:
+        res.update(status="failed", error=f"weighted fit asked but no column {y}_stderr")
+        return
+    sig = sig_all[m] if use_w else None
+    res["points"] = [{"x": float(a), "y": float(b), "in_range": bool(c),
+                      "stderr": (float(sig_all[i]) if sig_all is not None and math.isfinite(sig_all[i]) else None)}
+                     for i, (a, b, c) in enumerate(zip(xv, yv, m))]
+    try:
+        if m.sum() < n_min:
+            why = (f"only {int(m.sum())} point(s) with finite {x} > 0, finite {y}"
+                   + ("" if free else f" and {y} - y0 > 0") + f" in the range ({rinfo['rule']})"
+                   + (f", {rinfo['n_dropped']} dropped for {rinfo['dropped']}" if rinfo["n_dropped"] else "")
+                   + f": a fit needs {n_min}"
+                   + (f" ({n_rows - len(grows)} of the group's {n_rows} finished point(s) have no "
+                      f"finite {y})" if n_rows > len(grows) else ""))
+            if ell_choice.get("mode") == "explicit":
+                alts = [c for c in FRONT_COLUMNS if c in columns and c != ell_col]
+                why += (f"; try another front column (--ell {' / '.join(alts)}), the automatic one "
+                        "(--ell auto), --ell none or an explicit --xmin/--xmax") if alts else ""
+            raise FitError(why)
+        if np.unique(xv[m]).size < 2:
+            raise FitError(f"all {int(m.sum())} points in the range have the same {x}: no slope")
+        f = power_fit(xv[m], yv[m], y0val, sig, n_boot=n_boot, seed=seed)
+        res.update(status="ok", **f)
+    except FitError as e:
+        res.update(status="failed", error=str(e))
+        f = None
+    y0_for_slopes = (f["y0"] if f else (y0val if y0val is not None else math.nan))
+    res["local_slopes"] = local_slopes(xv, yv, y0_for_slopes, sig_all) if math.isfinite(y0_for_slopes) else []
 
 
 def plot_fit(fit: dict, path: Path) -> Path:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    fig, ax = plt.subplots(figsize=(6, 4.5))
+    """Log-log plot of y - y0 against x per fitted group of ``fit`` (:func:`fit_rows`): the points
+    (filled: in the fit range), the fitted power law and its exponent with the CI; written atomically as
+    a PNG at ``path`` (120 dpi) on the Agg canvas, without pyplot.  Returns ``path``."""
+    from matplotlib.ticker import FuncFormatter
+
+    from .io.plots import new_figure, save_png
+    fig, ax = new_figure(figsize=(6, 4.5))
     for i, g in enumerate(fit["groups"]):
         col = f"C{i}"
         pts = g.get("points", [])
@@ -581,7 +639,6 @@ def plot_fit(fit: dict, path: Path) -> Path:
                   label=f"{lab}a = {g['a']:.3f} [{lo:.3f}, {hi:.3f}]")
     # short plain tick labels (a range under a decade gets minor labels, which overlap in
     # scientific notation)
-    from matplotlib.ticker import FuncFormatter
     def _short(val, _pos):
         if val <= 0:
             return ""
@@ -597,9 +654,7 @@ def plot_fit(fit: dict, path: Path) -> Path:
     ax.set_ylabel(f"{fit['y']} - y0 (y0: {fit['y0']})")
     ax.set_title("filled: fit range; open: excluded")
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_png(fig, path, dpi=120)
     return path
 
 

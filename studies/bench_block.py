@@ -21,8 +21,8 @@ g    the graded mesh (``mesh.z_growth``): the reference geometry (L/H = 4, H/40;
      L/H = 16) to its first bulk slip with ``solver.resolve_fronts = true``, on the uniform mesh and
      graded above z = 0.2 H by 1.3 a row (``graded_mesh.GRADED``), back to back: μ_M_first of each, their
      difference, DOFs, steps, wall times and the speed ratio (not in the default set).
-f    the fused compiled step (``ImplicitStepper.fused``, the default since issue 16) against the same
-     compiled parts called one by one (the step before), alternated in this process (parts, fused,
+f    the fused compiled step (``ImplicitStepper.fused``, the default) against the same
+     compiled parts called one by one (``fused = False``), alternated in this process (parts, fused,
      parts, fused): L/H = 4, H/20, P_ext = 0.006, ``resolve_fronts``, first bulk slip (``--quick``:
      H/10); wall times, steps, μ_M_first of each and the speed ratio of the better of each pair
      (not in the default set).

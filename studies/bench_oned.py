@@ -2,7 +2,7 @@
 Python loop, in the same process.
 
     python studies/bench_oned.py --quick     # ~1-2 min: one ratio, the study's extreme loads
-    python studies/bench_oned.py             # the issue's runs (P = 0.008, 0.064, 3 cycles, 201 nodes)
+    python studies/bench_oned.py             # the reference runs (P = 0.008, 0.064, 3 cycles, 201 nodes)
                                              # on both paths; every load (P L^2) of studies/law_oned.py
                                              # at L = 8 and the largest at every L, compiled, 400 nodes,
                                              # at the study's solver.dt_max (law_oned.dt_max_rule)
@@ -11,7 +11,7 @@ Prints, per case, the wall time of each path, the ratio python/numba (same proce
 warmed up first: the compile time is printed on its own) and whether μ_M of every cycle agrees;
 for the compiled study runs also the process CPU time (on this shared machine the wall time of a
 run grows with the other jobs' load, printed at the start and the end, the CPU time much less).
-Targets (issue 14): a 3-cycle, 400-node run in <= 2 s at every load of the study, and >= 20x
+Targets: a 3-cycle, 400-node run in <= 2 s at every load of the study, and >= 20x
 faster than the Python loop.  The verdict is over the runs that complete their 3 cycles; the
 points that slide steadily after their first bulk slip (P_ext L^2 = 0.03 at L = 8) run to U_max
 instead and are listed on their own.  Speed is measured here, never asserted in a test.
@@ -86,7 +86,7 @@ def main(argv=None):
         cases = [(prof, L, pl2) for prof in PROFILES for L in (LENGTHS[0], LENGTHS[-1]) for pl2 in (PL2[0], PL2[-1])]
     else:
         for P in (0.008, 0.064):
-            ratios.append(compare(f"issue run: P={P}, L=4, 201 nodes, 3 cycles", [f"loading.P_ext={P}"]))
+            ratios.append(compare(f"reference run: P={P}, L=4, 201 nodes, 3 cycles", [f"loading.P_ext={P}"]))
         ratios.append(compare("P=0.064, L=4, 400 nodes, 3 cycles", ["loading.P_ext=0.064", f"oned.n_nodes={N_NODES}"]))
         # every load of the study (P L^2 sets the run length; the per-step cost is the node count's),
         # at L = 8, and the largest load at every L

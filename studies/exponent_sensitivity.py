@@ -12,7 +12,7 @@ that still passes when v_c or eta1 doubles does not guard the physics.
     python studies/exponent_sensitivity.py --entry block_h10 --scale friction.v_c=2 --out runs/sensitivity
     python studies/exponent_sensitivity.py --quick --out /tmp/sens_quick     # entry "block", v_c x 2 (~1 min)
 
-Default scales: ``friction.v_c=2`` and ``material.eta1=2`` (the issue's checks).  Each case is a
+Default scales: ``friction.v_c=2`` and ``material.eta1=2`` (the study's checks).  Each case is a
 resumable sweep in ``OUT/<entry>/<case>/`` (a rerun skips finished points).  Points are named by the hash
 of their config, so finished points of another sweep with the same settings (a study's
 ``points/<hash>/`` folders) can be copied into ``OUT/<entry>/baseline/points/`` to save the baseline's runs.

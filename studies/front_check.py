@@ -1,4 +1,4 @@
-"""Rupture-front check (issue 19): the explicit kernel against the implicit integrator on the
+"""Rupture-front check: the explicit kernel against the implicit integrator on the
 first bulk slip of the reference model at L/H = 4, H/20.
 
 Each case runs to its first bulk slip with the stick→slip switch time of every base node

@@ -1,4 +1,4 @@
-"""The talk's granular claims tested on its 2,000-grain cell (issue 18): β′ with bootstrap CIs over the k, W and
+"""The talk's granular claims tested on its 2,000-grain cell: β′ with bootstrap CIs over the k, W and
 v scans, F̄(W) with its intercept, F̄(v), the verdict claim by claim and what an unsettled claim would cost.
 
     frictionfem sweep models/sweep_shear_talk.toml --jobs 2 --out runs/shear_talk   # the runs (resumable)
@@ -68,8 +68,8 @@ from frictionfem.io import rundir  # noqa: E402
 from granular_shear import _figure  # noqa: E402  (the sheared-layer study's figure helper, same folder)
 
 BASE = {"k": 0.05, "W": 4.5}                   # the talk's reference point (talk units)
-TARGET_EVENTS = 100                            # events per fit asked for by the issue
-#: the talk's β′ (seed: matsukawa_talk_friction_scales.txt, the slides "Spring constant k dependence",
+TARGET_EVENTS = 100                            # events per fit the study aims for
+#: the talk's β′ (Matsukawa's talk, the slides "Spring constant k dependence",
 #: "Load W dependence", "Driving velocity v dependence"; OCR of the legends, ± as printed there)
 TALK_BETA = {"k": {0.5: (1.67, 0.43), 0.25: (1.50, 0.37), 0.1: (1.45, 0.38), 0.05: (1.37, 0.34)},
              "W": {0.5: (1.47, 0.26), 1.5: (1.40, 0.19), 3.5: (1.33, 0.41), 5.5: (1.28, 0.29)},

@@ -5,7 +5,7 @@
     python studies/granular_shear.py --benchmark [--bench-n 2000] [--bench-repeats 5] [--bench-dmin 0.5]
                                      [--bench-threads 1,2]
 
-The talk (seed: matsukawa_talk_friction_scales.txt, second half) scans, around k = 0.05, W = 4.5,
+Matsukawa's talk (its second half) scans, around k = 0.05, W = 4.5,
 v = 2.5e-4 (power-law sizes 0.2–2.0):  k = 0.5, 0.25, 0.1, 0.05 (W = 4.5);  W = 0.5, 1.5, 3.5, 5.5
 (k = 0.05);  v = 5e-5, 1e-4, 5e-4, 1e-3, 1e-2 (k = 0.05, W = 4.5).  Its units are not given in full; the
 mapping assumed here (docs/granular_shear.md): natural DEM units (length = the diameter unit, mass = a

@@ -1,13 +1,13 @@
-"""Does mu_M = mu_K + C F_N^(-1/3) hold for the 2D block?  The law study of issue 17.
+"""Does mu_M = mu_K + C F_N^(-1/3) hold for the 2D block?  The law study of the block model.
 
     python studies/law_block.py --quick --out /tmp/law_block_quick            # a small check: H/8, 8 points, ~3-6 min
     nice python studies/law_block.py --sweep models/sweep_law_block_h10.toml --jobs 2 --out runs/law_block_h10
-    nice python studies/law_block.py --jobs 2 --out runs/law_block            # the issue's grid: H/20, resolve_fronts
+    nice python studies/law_block.py --jobs 2 --out runs/law_block            # the main grid: H/20, resolve_fronts
     python studies/law_block.py --results runs/law_block_h10/results.csv --out runs/law_block_h10   # analyse only
     nice python studies/law_block.py --jobs 2 --out runs/law_block --spot     # and the H/40 spot checks
 
 The grid is a resumable sweep (``frictionfem sweep``; a rerun skips finished points): the default
-``models/sweep_law_block.toml`` is the issue's (H/20, ``solver.resolve_fronts = true``, L/H = 2, 4, 8, 16,
+``models/sweep_law_block.toml`` is the main grid (H/20, ``solver.resolve_fronts = true``, L/H = 2, 4, 8, 16,
 8 loads over P_ext = 0.002-0.04, 7 bulk slips); ``models/sweep_law_block_h10.toml`` is the same grid at
 H/10 with the adaptive default (the CI tier; at H/10 the default agrees in distribution with a fixed-step
 reference at dt_front/2: ``studies/dt_convergence.py --ensemble 8 --mesh 0.1``).
@@ -37,7 +37,7 @@ Output in --out (besides the sweep's ``results.csv``, ``sweep.json`` and ``point
   ``models/sweep_law_block_h40.toml``: the same settings at H/40, 3 points) runs into ``OUT/spot/``
   (resumable too), and every spot point is set against the main grid's point at the same L and P_ext:
   the relative differences of mu_M_first and of the cycle mean mu_M_steady, the latter with the
-  standard error of the difference, and the verdict against the issue's 2 % on the cycle mean
+  standard error of the difference, and the verdict against the 2 % bar on the cycle mean
   (``spot.json``, ``spot.md``, and a table in ``table.md``).
 
 Everything is also printed.
@@ -62,7 +62,7 @@ sys.path.insert(0, str(ROOT / "studies"))
 
 SWEEP = ROOT / "models" / "sweep_law_block.toml"
 SPOT_SWEEP = ROOT / "models" / "sweep_law_block_h40.toml"
-SPOT_TOL = 0.02          # the issue's agreement on the cycle mean, relative
+SPOT_TOL = 0.02          # the agreement asked for on the cycle mean, relative
 ONED_MODEL = ROOT / "models" / "oned_otsuki2013.toml"
 COLLAPSE_VARS = ("F_N", "P_ext", "L/ell_c", "F_N*L")
 QUICK = {"base": str(ROOT / "models" / "otsuki2013_2d.toml"), "kind": "block",

@@ -1,4 +1,4 @@
-"""Does mu_M = mu_K + C F_N^(-1/3) hold for the 1D sheet?  The law study of issue 14.
+"""Does mu_M = mu_K + C F_N^(-1/3) hold for the 1D sheet?  The law study of the 1D model.
 
     python studies/law_oned.py --quick --out /tmp/law_oned_quick     # CI: < 60 s
     nice python studies/law_oned.py --jobs 2 --out runs/law_oned      # the full study

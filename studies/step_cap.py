@@ -1,4 +1,4 @@
-"""Does a cap on the step, in time units, make the adaptive integrator converged?  (issue 16)
+"""Does a cap on the step, in time units, make the adaptive integrator converged?
 
 ``solver.resolve_fronts`` caps every step at dt_front, a quarter of one element's shear-wave
 transit time, so its steps shrink with the mesh.  At H/40 a cap four times longer kept μ_M, at
@@ -7,7 +7,7 @@ whether what matters is a step length in time units instead, one ``solver.dt_max
 
 For each case (mesh, P_ext, L/H, bulk slips; the reference model otherwise) it runs
 
-* ``half``: ``solver.front_steps = 0.5``, every step at most dt_front/2 — the issue's reference
+* ``half``: ``solver.front_steps = 0.5``, every step at most dt_front/2 — the reference
   (Δt ≤ dt_front/2; adaptive below it, because a fixed step can leave the stick/slip solve without a
   solution: fixed Δt = 0.01 does at H/20, P_ext = 0.012);
 * ``rf``: ``solver.resolve_fronts = true`` (Δt ≤ dt_front).  At H/40 it is the reference instead of
@@ -18,7 +18,7 @@ For each case (mesh, P_ext, L/H, bulk slips; the reference model otherwise) it r
 * ``default``: the adaptive default,
 
 and reports per bulk-slip cycle μ_M and its relative difference from the reference, μ_M_steady
-(the mean over the cycles after the first), the steps and the wall time.  The issue's bar is 1 % on every
+(the mean over the cycles after the first), the steps and the wall time.  The bar is 1 % on every
 cycle.  Later cycles are sensitive: round-off alone moved the third cycle of the reference run by
 0.7 % (README, "Speed and accuracy"), so a later cycle off by a little more than 1 % is not by
 itself a bias of the step (an ensemble tells: ``studies/dt_convergence.py --ensemble``).
@@ -61,7 +61,7 @@ CASES = {
 }
 QUICK_CASES = {"h10_L2_P0.006": (0.1, 0.006, 2.0, 1, "half")}
 DEFAULT_CAPS = (0.041, 0.03)
-TOL = 0.01          # the issue's bar on every cycle
+TOL = 0.01          # the bar on every cycle
 
 
 def settings(caps, reference="half") -> dict[str, list[str]]:

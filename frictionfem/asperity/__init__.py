@@ -13,11 +13,14 @@ joint height/radius quadrature), :mod:`.montecarlo` (correlated summit heights),
 :mod:`.config`, :mod:`.run` (config -> table, summary and run folder) and :mod:`.cli` (``frictionfem gw``).
 """
 
-from .gw import F_n, classic_gw, combined_sigma, exponential_ratio, exponential_totals, gaussian_totals
-from .junction import (JUNCTIONS, JunctionLaw, Surface, hertz_law, separation_for_load, single_junction, totals,
-                       totals_lognormal_radii)
-from .montecarlo import ensemble_totals, gaussian_field
+from .._lazy import lazy_exports as _lazy_exports
 
-__all__ = ["F_n", "classic_gw", "combined_sigma", "exponential_ratio", "exponential_totals", "gaussian_totals",
-           "JUNCTIONS", "JunctionLaw", "Surface", "hertz_law", "separation_for_load", "single_junction", "totals",
-           "totals_lognormal_radii", "ensemble_totals", "gaussian_field"]
+_HOMES = {**dict.fromkeys(["F_n", "classic_gw", "combined_sigma", "exponential_ratio", "exponential_totals",
+                           "gaussian_totals"], ".gw"),
+          **dict.fromkeys(["JUNCTIONS", "JunctionLaw", "Surface", "hertz_law", "separation_for_load",
+                           "single_junction", "totals", "totals_lognormal_radii"], ".junction"),
+          **dict.fromkeys(["ensemble_totals", "gaussian_field"], ".montecarlo")}
+# the modules (scipy with them) load on first use of a name
+__getattr__, __dir__ = _lazy_exports(__name__, _HOMES)
+
+__all__ = list(_HOMES)

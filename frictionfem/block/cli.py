@@ -14,7 +14,8 @@ from typing import Annotated, Optional
 
 import typer
 
-from ..cli_options import fail, load_or_exit, model_command, run_folder, run_or_exit
+from ..cli_options import (ForceOpt, OutOpt, QuietOpt, SetOpt, config_arg, fail, load_or_exit, model_command,
+                           run_folder, run_or_exit)
 
 
 def _report(s, quiet):
@@ -33,8 +34,10 @@ def _stops():
 
 
 _DOC = "Run the 2D viscoelastic block with local Amontons friction and write a run folder."
-_single_command = model_command("block", __package__, "simulate", "models/otsuki2013_2d.toml", _report, _DOC,
-                                stops=_stops)
+_EXAMPLE = "models/otsuki2013_2d.toml"
+_single_command = model_command("block", __package__, "simulate", _EXAMPLE, _report, _DOC, stops=_stops)
+
+ConfigArg = config_arg(_EXAMPLE)
 
 EnsembleOpt = Annotated[Optional[int], typer.Option(
     "--ensemble", help="Run N copies with tiny seeded perturbations of the top pressure per node (member_000/ ... "
@@ -76,8 +79,9 @@ def _ensemble_report(ens: dict, quiet: bool):
                    f"t_peak = {m['t_at_mu_M_first']:.4f}")
 
 
-def block_command(config, set_=None, out=None, force=False, quiet=False, ensemble=None, perturbation=None,
-                  seed=None, jobs=None):
+def block_command(config: ConfigArg, set_: SetOpt = None, out: OutOpt = None, force: ForceOpt = False,
+                  quiet: QuietOpt = False, ensemble: EnsembleOpt = None, perturbation: PerturbationOpt = None,
+                  seed: SeedOpt = None, jobs: JobsOpt = None):
     """Run the 2D viscoelastic block with local Amontons friction and write a run folder
     (with ``--ensemble N``: N perturbed copies and their statistics)."""
     if ensemble is None:
@@ -104,7 +108,3 @@ def block_command(config, set_=None, out=None, force=False, quiet=False, ensembl
     for line in _ensemble_report(ens, quiet):
         typer.echo(line)
     return ens
-
-
-block_command.__annotations__ = {**_single_command.__annotations__, "ensemble": EnsembleOpt,
-                                 "perturbation": PerturbationOpt, "seed": SeedOpt, "jobs": JobsOpt}

@@ -1,4 +1,4 @@
-"""Rupture-front kinematics of the block's base: pure functions of arrays (issue 19).
+"""Rupture-front kinematics of the block's base: pure functions of arrays.
 
 Nothing here reads or changes a run's state; :class:`frictionfem.block.observables.Observer`
 records the switch times and calls these functions.

@@ -39,7 +39,7 @@ energy budget
     viscous and frictional dissipation; the integrator's own numerical dissipation (zero for
     θ = ½); ``residual_rel`` = (work in − stored − dissipated)/work in, where "dissipated"
     includes the numerical part, and ``residual_rel_physical`` leaves that part out.
-rupture fronts (issue 19)
+rupture fronts
     every base node's stick→slip switch time (slip speed rising above ``fronts.threshold``)
     is recorded at the step it happens (explicit runs: inside the kernel's chunk); per arrested
     precursor and per bulk slip the front (its nodes' switch times), nucleation site, direction,
@@ -151,10 +151,35 @@ class Observer:
         Afterwards ``new_events`` lists what this step started or ended (``"bulk_start"``,
         ``"bulk_end"``, ``"precursor"``), which the run loop uses to stop and to snapshot.
         """
-        ops = self.ops
         self.n_steps += 1
         self.new_events = []
         ep_was = self.ep_active
+        force_res = self._balance(s)
+        ex = s.extra
+        ratio = s.F_T / self.F_N
+        unstuck = s.state != 0                     # slipping or lifted off
+        n_unstuck = int(np.count_nonzero(unstuck))
+        n_lifted = int(np.count_nonzero(s.state == 2)) if n_unstuck else 0
+        slipping0 = abs(int(s.state[0])) == 1      # the trailing node slips
+        pushing = s.t > self.t_push
+        if pushing:
+            self._arm(s, unstuck, slipping0)
+        ell = _front(self.slipped, self.x, self.L) if pushing else 0.0
+        ell_inst = _front(unstuck, self.x, self.L)
+        vmax = ex["max_slip_rate"] if "max_slip_rate" in ex else float(np.max(np.abs(s.v_base), initial=0.0))
+        if pushing:
+            ell = self._track_cycle(s, ratio, ell, ell_inst, vmax, n_unstuck, slipping0)
+        self._count_phase(pushing, n_unstuck, n_lifted, vmax)
+        if self.n_steps % self.every == 0 or self.new_events:
+            self._record_row(s, ratio, ell, ell_inst, n_unstuck, n_lifted, vmax, force_res)
+        stride = self.xt_every * self._xt_stride
+        if (self.n_steps % self.every == 0 and self._n_rec % stride == 0) or self.new_events:
+            self._record_xt(s, unstuck)
+        self._observe_fronts(s, pushing, ep_was, vmax)
+
+    def _balance(self, s) -> float:
+        """Add the step's work and dissipation to the energy budget; returns the force residual of the
+        step's x-momentum balance (and keeps its largest magnitude)."""
         W = self.W
         W["rod"] += s.dW_rod
         W["top"] += s.dW_top
@@ -173,69 +198,78 @@ class Observer:
             force_res = s.F_T + float(np.sum(s.f_base)) - dmom
         self.max_force_residual = max(self.max_force_residual, abs(force_res))
         self._prev_mom, self._prev_t = s.momentum_x, s.t
-        ratio = s.F_T / self.F_N
-        unstuck = s.state != 0                     # slipping or lifted off
-        n_unstuck = int(np.count_nonzero(unstuck))
-        n_lifted = int(np.count_nonzero(s.state == 2)) if n_unstuck else 0
-        slipping0 = abs(int(s.state[0])) == 1      # the trailing node slips
-        pushing = s.t > self.t_push
-        if pushing and not self.cycles:
+        return force_res
+
+    def _arm(self, s, unstuck, slipping0: bool) -> None:
+        """While pushing: open the first cycle, arm the front and precursor counting once the trailing
+        node sticks, and add the step's slipped nodes to the cycle's slipped zone."""
+        if not self.cycles:
             self.cycles.append(Cycle(start_step=s.step, start_t=s.t, start_U=s.U))
             self.slipped[:] = False
             self.armed = not slipping0
         # after a bulk slip the base re-sticks from the leading edge; the new cycle's front
         # and precursor episodes start counting once the trailing node has stuck again
-        if pushing and not self.armed and not self.in_event and not slipping0:
+        if not self.armed and not self.in_event and not slipping0:
             self.armed = True
             self.slipped[:] = False
-        if pushing and self.armed:
-            self.slipped |= ex.get("slipped_any", unstuck)
+        if self.armed:
+            self.slipped |= s.extra.get("slipped_any", unstuck)
             self.cycles[-1].armed = True
-        ell = _front(self.slipped, self.x, self.L) if pushing else 0.0
-        ell_inst = _front(unstuck, self.x, self.L)
-        vmax = ex["max_slip_rate"] if "max_slip_rate" in ex else float(np.max(np.abs(s.v_base), initial=0.0))
-        if pushing:
-            cyc = self.cycles[-1]
-            if "F_T_max" in ex and ex["F_T_max"] / self.F_N > max(cyc.peak_ratio, ratio):
-                cyc.peak_ratio, cyc.peak_t, cyc.peak_U = ex["F_T_max"] / self.F_N, ex["t_at_max"], ex["U_at_max"]
-            if ratio > cyc.peak_ratio:
-                cyc.peak_ratio, cyc.peak_t, cyc.peak_U = ratio, s.t, s.U
-            bulk_now = n_unstuck == self.nb or bool(ex.get("all_slipped", False))
-            if not self.in_event and self.armed:
-                cyc.ratio_hist.append(ratio)
-                cyc.ell_hist.append(ell / self.L)
-                if vmax <= self.fast_rate and not bulk_now:
-                    cyc.ell_qs = ell
-            # precursor episodes from the trailing edge (they must grow from a stuck edge)
-            if not self.in_event and self.armed:
-                if ell_inst > 0.0:
-                    self.ep_active = True
-                    self.ep_max = max(self.ep_max, ell_inst)
-                if self.ep_active and ell_inst < 0.5 * self.ep_max:
-                    if self.ep_max >= self.min_precursor:
-                        self.precursors.append({"t": s.t, "U": s.U, "ratio": ratio, "length": self.ep_max,
-                                                "cycle": len(self.cycles) - 1})
-                        self.new_events.append("precursor")
-                    self.ep_active, self.ep_max = False, 0.0
-            # bulk sliding: the whole base unstuck at once
-            if not self.in_event and bulk_now:
-                self.in_event = True
-                cyc.event_start_t = s.t
-                if math.isnan(cyc.ell_qs) and cyc.armed:
-                    cyc.ell_qs = ell
-                self.events.append({"start_t": s.t, "start_U": s.U, "end_t": math.nan, "end_U": math.nan,
-                                    "ratio_at_start": ratio})
-                self.new_events.append("bulk_start")
-                self.ep_active, self.ep_max = False, 0.0
-            elif self.in_event and n_unstuck < 0.5 * self.nb:
-                self.in_event = False
-                cyc.event_end_t = s.t
-                self.events[-1]["end_t"], self.events[-1]["end_U"] = s.t, s.U
-                self.new_events.append("bulk_end")
-                self.cycles.append(Cycle(start_step=s.step, start_t=s.t, start_U=s.U))
-                self.slipped[:] = False
-                self.armed = not slipping0
-                ell = 0.0
+
+    def _track_cycle(self, s, ratio: float, ell: float, ell_inst: float, vmax: float, n_unstuck: int,
+                     slipping0: bool) -> float:
+        """While pushing: the cycle's peak, its quasi-static front, the precursor episodes and the start
+        and end of a bulk slip.  Returns the front length to record (0 once a bulk slip has ended)."""
+        ex = s.extra
+        cyc = self.cycles[-1]
+        if "F_T_max" in ex and ex["F_T_max"] / self.F_N > max(cyc.peak_ratio, ratio):
+            cyc.peak_ratio, cyc.peak_t, cyc.peak_U = ex["F_T_max"] / self.F_N, ex["t_at_max"], ex["U_at_max"]
+        if ratio > cyc.peak_ratio:
+            cyc.peak_ratio, cyc.peak_t, cyc.peak_U = ratio, s.t, s.U
+        bulk_now = n_unstuck == self.nb or bool(ex.get("all_slipped", False))
+        if not self.in_event and self.armed:
+            cyc.ratio_hist.append(ratio)
+            cyc.ell_hist.append(ell / self.L)
+            if vmax <= self.fast_rate and not bulk_now:
+                cyc.ell_qs = ell
+        if not self.in_event and self.armed:
+            self._track_precursor(s, ratio, ell_inst)
+        # bulk sliding: the whole base unstuck at once
+        if not self.in_event and bulk_now:
+            self.in_event = True
+            cyc.event_start_t = s.t
+            if math.isnan(cyc.ell_qs) and cyc.armed:
+                cyc.ell_qs = ell
+            self.events.append({"start_t": s.t, "start_U": s.U, "end_t": math.nan, "end_U": math.nan,
+                                "ratio_at_start": ratio})
+            self.new_events.append("bulk_start")
+            self.ep_active, self.ep_max = False, 0.0
+        elif self.in_event and n_unstuck < 0.5 * self.nb:
+            self.in_event = False
+            cyc.event_end_t = s.t
+            self.events[-1]["end_t"], self.events[-1]["end_U"] = s.t, s.U
+            self.new_events.append("bulk_end")
+            self.cycles.append(Cycle(start_step=s.step, start_t=s.t, start_U=s.U))
+            self.slipped[:] = False
+            self.armed = not slipping0
+            ell = 0.0
+        return ell
+
+    def _track_precursor(self, s, ratio: float, ell_inst: float) -> None:
+        """A precursor episode from the trailing edge (it must grow from a stuck edge): catalogued when
+        its slipped zone has shrunk below half its largest extent and that extent was long enough."""
+        if ell_inst > 0.0:
+            self.ep_active = True
+            self.ep_max = max(self.ep_max, ell_inst)
+        if self.ep_active and ell_inst < 0.5 * self.ep_max:
+            if self.ep_max >= self.min_precursor:
+                self.precursors.append({"t": s.t, "U": s.U, "ratio": ratio, "length": self.ep_max,
+                                        "cycle": len(self.cycles) - 1})
+                self.new_events.append("precursor")
+            self.ep_active, self.ep_max = False, 0.0
+
+    def _count_phase(self, pushing: bool, n_unstuck: int, n_lifted: int, vmax: float) -> None:
+        """Count the step in its phase: preload, sliding, stuck, fast or creep."""
         if not pushing:
             phase = "preload"
         elif self.in_event:
@@ -245,32 +279,36 @@ class Observer:
         else:
             phase = "fast" if vmax > self.fast_rate else "creep"
         self.steps_by_phase[phase] += 1
-        if self.n_steps % self.every == 0 or self.new_events:
-            u, v = s.u, s.v
-            Ku = ex.get("Ku")
-            el = 0.5 * float(u @ (Ku if Ku is not None else ops.K @ u))
-            ke = 0.5 * float((ops.m * v) @ v)
-            self._rows.append((
-                s.step, s.t, s.dt, s.U, s.F_T, s.P * self.L,
-                ex["N_sum"] if "N_sum" in ex else float(np.sum(s.N_base)), ratio, ell, ell_inst,
-                self.nb - n_unstuck, n_lifted, vmax, W["rod"] + W["top"], el, ke,
-                W["viscous"], W["friction"], W["numerical"], s.momentum_x, force_res, int(self.in_event),
-                max(len(self.cycles) - 1, 0), time.perf_counter() - self._wall0))
-            self._n_rec += 1
-        stride = self.xt_every * self._xt_stride
-        if (self.n_steps % self.every == 0 and self._n_rec % stride == 0) or self.new_events:
-            fi = self.iface
-            self._xt_event.append(bool(self.new_events))
-            fi["t"].append(s.t)
-            fi["slip"].append(s.u[ops.base_x].copy())
-            fi["slip_rate"].append(s.v_base.copy())
-            fi["tau"].append(-s.f_base / ops.trib)
-            fi["p"].append(s.N_base / ops.trib)
-            fi["stuck"].append(~unstuck)
-            fi["lifted"].append(s.state == 2)
-            if len(fi["t"]) * self._xt_row_bytes > self.xt_max_bytes:
-                self._thin_xt()
-        self._observe_fronts(s, pushing, ep_was, vmax)
+
+    def _record_row(self, s, ratio: float, ell: float, ell_inst: float, n_unstuck: int, n_lifted: int,
+                    vmax: float, force_res: float) -> None:
+        """Append the step's row of the history (:data:`HISTORY_COLUMNS`)."""
+        ops, W, ex = self.ops, self.W, s.extra
+        u, v = s.u, s.v
+        Ku = ex.get("Ku")
+        el = 0.5 * float(u @ (Ku if Ku is not None else ops.K @ u))
+        ke = 0.5 * float((ops.m * v) @ v)
+        self._rows.append((
+            s.step, s.t, s.dt, s.U, s.F_T, s.P * self.L,
+            ex["N_sum"] if "N_sum" in ex else float(np.sum(s.N_base)), ratio, ell, ell_inst,
+            self.nb - n_unstuck, n_lifted, vmax, W["rod"] + W["top"], el, ke,
+            W["viscous"], W["friction"], W["numerical"], s.momentum_x, force_res, int(self.in_event),
+            max(len(self.cycles) - 1, 0), time.perf_counter() - self._wall0))
+        self._n_rec += 1
+
+    def _record_xt(self, s, unstuck) -> None:
+        """Append the step's base fields to the x-t arrays (thinned when they outgrow ``xt_max_bytes``)."""
+        ops, fi = self.ops, self.iface
+        self._xt_event.append(bool(self.new_events))
+        fi["t"].append(s.t)
+        fi["slip"].append(s.u[ops.base_x].copy())
+        fi["slip_rate"].append(s.v_base.copy())
+        fi["tau"].append(-s.f_base / ops.trib)
+        fi["p"].append(s.N_base / ops.trib)
+        fi["stuck"].append(~unstuck)
+        fi["lifted"].append(s.state == 2)
+        if len(fi["t"]) * self._xt_row_bytes > self.xt_max_bytes:
+            self._thin_xt()
 
     @property
     def hist(self) -> dict[str, list]:
@@ -290,7 +328,7 @@ class Observer:
         self._xt_event = [e for e, kp in zip(self._xt_event, keep) if kp]
         self._xt_stride *= 2
 
-    # -- rupture fronts (issue 19): read the step, never change it ---------------------
+    # -- rupture fronts: read the step, never change it ---------------------
     def _init_fronts(self) -> None:
         self.front_threshold = float(self.cfg.fronts.threshold)
         self.front_smoothing = float(self.cfg.fronts.smoothing)

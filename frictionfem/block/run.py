@@ -143,15 +143,7 @@ def simulate(config, out=None, force: bool = False, progress: bool = False, pert
     """
     cfg = config
     check_wave(cfg)
-    writer = None
-    run_dir = None
-    if out is not None:
-        from ..io import rundir
-        run_dir = rundir.start_run(out, cfg.to_toml(), force=force)
-        if cfg.output.vtk:
-            from ..io.vtk import PVDWriter
-            writer = PVDWriter(run_dir, name="fields",
-                               compression=None if cfg.output.vtk_compression == "none" else "zlib")
+    run_dir, writer = _open_run(cfg, out, force)
     wall0 = time.perf_counter()
     ops = build_operators(cfg)
     pert = None
@@ -166,12 +158,45 @@ def simulate(config, out=None, force: bool = False, progress: bool = False, pert
     # explicit steps are tiny: the stepper reports chunks of ~0.05 time units, and what the
     # observables need from inside a chunk (peak F_T, slipped nodes) comes with each report
     obs = Observer(ops, cfg, ld.t_push)
-    n_target = cfg.loading.n_slip_events
-    U_max = cfg.loading.U_max
+    last, stop_reason, t_obs, t_out = _run_steps(stepper, obs, ops, cfg, writer, progress)
+    summary = _run_summary(obs, stepper, ops, cfg, last, stop_reason, time.perf_counter() - wall0, pert)
+    timing = dict(getattr(stepper, "timing", {}))
+    timing.update({"assembly": t_assembly, "observables": t_obs, "output": t_out})
+    summary["timing_s"] = timing
+    hist, iface = obs.arrays()
+    fronts = obs.fronts()                  # rupture fronts per event: fronts.json, fronts.csv
+    summary["fronts"] = {"wave_speeds": fronts["summary"]["wave_speeds"],
+                         "events": [{k: ev.get(k) for k in FRONT_SUMMARY_KEYS} for ev in fronts["summary"]["events"]]}
+    res = Result(config=cfg, summary=summary, history=hist, interface=iface, run_dir=run_dir, timing=timing)
+    res.fronts = fronts                    # per event: switch times, speeds, τ/p profiles
+    if run_dir is not None:
+        write_run(res, run_dir)
+    return res
+
+
+def _open_run(cfg, out, force: bool):
+    """(run folder, VTK writer) of a run: both None when ``out`` is None; the writer None without
+    ``output.vtk``.  The folder is started (config.toml written) here."""
+    if out is None:
+        return None, None
+    from ..io import rundir
+    run_dir = rundir.start_run(out, cfg.to_toml(), force=force)
+    writer = None
+    if cfg.output.vtk:
+        from ..io.vtk import PVDWriter
+        writer = PVDWriter(run_dir, name="fields",
+                           compression=None if cfg.output.vtk_compression == "none" else "zlib")
+    return run_dir, writer
+
+
+def _run_steps(stepper, obs, ops, cfg, writer, progress: bool):
+    """Take the stepper's steps, each observed (and written as a VTK snapshot when due), until
+    :func:`_stop_reason` says stop.  Returns (last state, stop reason, seconds observing, seconds writing)."""
     bar = None
     if progress:
         from tqdm import tqdm
-        bar = tqdm(total=n_target, unit="event", desc="bulk slips", dynamic_ncols=True, mininterval=0.5)
+        bar = tqdm(total=cfg.loading.n_slip_events, unit="event", desc="bulk slips", dynamic_ncols=True,
+                   mininterval=0.5)
     next_snap = 0.0
     stop_reason = "max_steps"
     last = None
@@ -198,28 +223,40 @@ def simulate(config, out=None, force: bool = False, progress: bool = False, pert
                     bar.update(1)
                 if s.step % 25 == 0 or obs.new_events:
                     bar.set_postfix_str(f"t={s.t:.1f} U={s.U:.3e} F_T/F_N={s.F_T / obs.F_N:.3f} dt={s.dt:.1e}")
-            if obs.n_events >= n_target:
-                stop_reason = "n_slip_events"
-                break
-            if len(obs.events) >= n_target and obs.in_event:
-                # the last wanted bulk slip has not re-stuck: once it has lasted as long (in
-                # rod travel) as the loading that led to it, call it steady sliding
-                ev = obs.events[-1]
-                cyc_U0 = obs.cycles[-1].start_U
-                if s.U - ev["start_U"] >= max(ev["start_U"] - cyc_U0, 1e-12):
-                    stop_reason = "steady_sliding"
-                    break
-            if s.U >= U_max:
-                stop_reason = "U_max"
-                break
-            if s.step >= cfg.solver.max_steps:
-                stop_reason = "max_steps"
+            reason = _stop_reason(obs, s, cfg)
+            if reason is not None:
+                stop_reason = reason
                 break
     finally:
         limiter.restore_original_limits()
         if bar is not None:
             bar.close()
-    wall = time.perf_counter() - wall0
+    return last, stop_reason, t_obs, t_out
+
+
+def _stop_reason(obs, s, cfg):
+    """Why the run stops after the state ``s`` ("n_slip_events", "steady_sliding", "U_max",
+    "max_steps"), or None to go on."""
+    n_target = cfg.loading.n_slip_events
+    if obs.n_events >= n_target:
+        return "n_slip_events"
+    if len(obs.events) >= n_target and obs.in_event:
+        # the last wanted bulk slip has not re-stuck: once it has lasted as long (in
+        # rod travel) as the loading that led to it, call it steady sliding
+        ev = obs.events[-1]
+        cyc_U0 = obs.cycles[-1].start_U
+        if s.U - ev["start_U"] >= max(ev["start_U"] - cyc_U0, 1e-12):
+            return "steady_sliding"
+    if s.U >= cfg.loading.U_max:
+        return "U_max"
+    if s.step >= cfg.solver.max_steps:
+        return "max_steps"
+    return None
+
+
+def _run_summary(obs, stepper, ops, cfg, last, stop_reason: str, wall: float, pert) -> dict:
+    """The observer's summary and the run's facts: energy budget, steps, wall time, stop reason, end
+    state, mesh, perturbation, and the stepper's counts."""
     summary = obs.summary()
     summary.update({
         "energy": obs.energy(last.u, last.v) if last is not None else {},
@@ -241,18 +278,7 @@ def simulate(config, out=None, force: bool = False, progress: bool = False, pert
     else:
         summary["dt"] = stepper.dt
         summary["n_substeps"] = stepper.n_substeps
-    timing = dict(getattr(stepper, "timing", {}))
-    timing.update({"assembly": t_assembly, "observables": t_obs, "output": t_out})
-    summary["timing_s"] = timing
-    hist, iface = obs.arrays()
-    fronts = obs.fronts()                  # rupture fronts per event (issue 19): fronts.json, fronts.csv
-    summary["fronts"] = {"wave_speeds": fronts["summary"]["wave_speeds"],
-                         "events": [{k: ev.get(k) for k in FRONT_SUMMARY_KEYS} for ev in fronts["summary"]["events"]]}
-    res = Result(config=cfg, summary=summary, history=hist, interface=iface, run_dir=run_dir, timing=timing)
-    res.fronts = fronts                    # per event: switch times, speeds, τ/p profiles
-    if run_dir is not None:
-        write_run(res, run_dir)
-    return res
+    return summary
 
 
 def write_run(res: Result, run_dir: Path) -> None:

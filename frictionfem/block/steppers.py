@@ -28,7 +28,7 @@ means v₁ = 0 at that node; contact means u_z,1 = 0.  A BDF2 step with a banded
 in one compiled call up to its new state (:func:`.step_kernels.bdf2_fused_step`: the same LAPACK
 back-substitutions, base solve and update, without the Python between them), then K u₁ (scipy) and
 the compiled budget; ``ImplicitStepper.fused = False``
-runs the parts as separate calls, as before issue 16).  Per level of the
+runs the parts as separate calls).  Per level of the
 ladder: one banded Cholesky factorisation and the base condensation S = (EᵀA⁻¹E)⁻¹, the
 latter by blocked solves for all base unit vectors at once
 (:meth:`.linsolve.BandedCholesky.solve_many`).

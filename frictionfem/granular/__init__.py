@@ -19,7 +19,7 @@ column), :mod:`.events` (slip events, power-law fits), :mod:`.theory` (closed fo
 models are packages of the same shape (config, model, run, cli): :mod:`.impact` (binary impacts,
 ``frictionfem impact``) and :mod:`.shear` (the sheared layer, ``frictionfem shear``).
 
-For a many-grain DEM (issue 8): keep one history row ``h`` of length ``forces.N_HISTORY`` per
+For a many-grain DEM (as :mod:`.shear` does): keep one history row ``h`` of length ``forces.N_HISTORY`` per
 contact (zeros when it opens), call ``forces.normal_force_kernel(code, p, xi, xidot, h, h_out)``
 then ``forces.tangential_force_kernel(code, p, vs, fn, dzeta, f_stick, h, h_out)`` each step with
 the packed ``law.code``/``law.params``, and commit ``h_out`` after the step.

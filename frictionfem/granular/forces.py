@@ -23,7 +23,7 @@ Three layers, from the inside out:
 2. **dispatchers** — :func:`normal_force_kernel` and :func:`tangential_force_kernel` take an
    integer law code, a packed parameter vector and a per-contact *history* vector ``h`` of
    length :data:`N_HISTORY` and write the updated history to ``h_out`` (the integrators and the
-   sheared DEM of issue 8 keep one such row per contact):
+   sheared DEM of :mod:`frictionfem.granular.shear` keep one such row per contact):
 
    ====  =====================================================================
    h[0]  ξ_max, the largest overlap of this contact (Walton–Braun normal law)

@@ -1,4 +1,4 @@
-"""Figures of the rupture fronts (issue 19): the x–t slip-rate map with the front tips drawn,
+"""Figures of the rupture fronts: the x–t slip-rate map with the front tips drawn,
 the front speed v_f/c_s against x per bulk slip with the c_R and c_p lines, and τ/p along the
 base just before each bulk slip.
 

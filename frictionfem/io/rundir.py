@@ -387,9 +387,31 @@ def write_csv_atomic(path: str | os.PathLike, columns: Mapping[str, Any]) -> Pat
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
     writer.writerow(names)
-    for row in zip(*(c.tolist() for c in cols)):
-        writer.writerow([format_csv_value(v) for v in row])
+    cells = [_csv_cells(c) for c in cols]
+    if all(c.dtype.kind in _NUMERIC_KINDS for c in cols):
+        # numbers never need quoting: the rows joined directly are the csv module's text
+        buf.write("".join(line + "\n" for line in map(",".join, zip(*cells))))
+    else:
+        writer.writerows(zip(*cells))
     return write_text_atomic(path, buf.getvalue())
+
+
+#: dtype kinds whose cells :func:`_csv_cells` formats without :func:`format_csv_value`
+_NUMERIC_KINDS = "fiub"
+
+
+def _csv_cells(column: np.ndarray) -> list[str]:
+    """The cells of one column, each :func:`format_csv_value` of its element (a numeric column formatted
+    by its dtype in one pass, the same text)."""
+    values = column.tolist()
+    kind = column.dtype.kind
+    if kind == "f":
+        return list(map(repr, values))
+    if kind in "iu":
+        return list(map(str, values))
+    if kind == "b":
+        return ["1" if v else "0" for v in values]
+    return [format_csv_value(v) for v in values]
 
 
 def save_npz_atomic(path: str | os.PathLike, **arrays: Any) -> Path:

@@ -191,6 +191,24 @@ def _growth(ell, P, L, params, criterion, n):
 
 
 def _ell_c_one(P, L, params, criterion, n, ell_max_factor):
+    """ℓ_c of one (P, L), remembered per arguments (a run asks for the same ℓ_c several times: the
+    summary, the bounded μ_M and the front length; the search is deterministic, so the same value)."""
+    try:
+        key = (P, L, tuple(sorted(params.items())), criterion, n, ell_max_factor)
+        hash(key)
+    except TypeError:                          # a parameter that cannot be a key: no memory
+        return _ell_c_search(P, L, params, criterion, n, ell_max_factor)
+    if key not in _ELL_C_MEMO:
+        if len(_ELL_C_MEMO) >= 256:
+            _ELL_C_MEMO.clear()
+        _ELL_C_MEMO[key] = _ell_c_search(P, L, params, criterion, n, ell_max_factor)
+    return _ELL_C_MEMO[key]
+
+
+_ELL_C_MEMO: dict = {}
+
+
+def _ell_c_search(P, L, params, criterion, n, ell_max_factor):
     k = weakening_rate(params["law"], params["mu_S"], params["mu_K"], params["v_c"])
     if k <= 0:
         return math.inf

@@ -1,4 +1,4 @@
-"""DEM engine for a sheared 2D granular layer (issue 8): frictional disks between a rough bottom wall
+"""DEM engine for a sheared 2D granular layer: frictional disks between a rough bottom wall
 and a rough top plate, periodic in x; the plate carries a constant load W and is dragged through a
 spring k whose far end moves at constant velocity v.  The spring force is the friction force.
 
@@ -7,7 +7,7 @@ diameters are given, e.g. 0.2–2.0), masses in m₀ = the mass of a disk of dia
 ρ = 4/π, so m = d²), forces in f₀ = the unit of W; k_n is then the contact stiffness in f₀/ℓ₀ and the
 time unit is t₀ = (m₀ℓ₀/f₀)^(1/2).
 
-Contact laws: the force-scheme module :mod:`frictionfem.granular.forces` (issue 7), called from the
+Contact laws: the force-scheme module :mod:`frictionfem.granular.forces`, called from the
 compiled loop through its dispatchers ``normal_force_kernel`` and ``tangential_force_kernel`` with a
 per-contact history row (``forces.N_HISTORY`` values).  Adapter (this module): the packed parameter
 vector of the normal law is rewritten per contact, because in a polydisperse packing the damping
@@ -41,11 +41,12 @@ from numba import njit
 
 from .. import forces as _f
 from ..forces import N_HISTORY, normal_force_kernel, tangential_force_kernel
-
-
 from ...numba_cache import drop_stale_cache
+from .pairs import _kind, _min_image, _pair_geometry, _pair_law, _sort_merge_row, _unit_normal
+from .plate import _NREC, REC_FIELDS, _plate_kick_drift, _walls_and_plate
 
-drop_stale_cache(__file__, str(Path(__file__).parents[1] / "forces.py"))
+drop_stale_cache(__file__, str(Path(__file__).parents[1] / "forces.py"), str(Path(__file__).with_name("pairs.py")),
+                 str(Path(__file__).with_name("plate.py")))
 
 __all__ = ["ENGINES", "NORMAL_LAWS", "TANGENTIAL_LAWS", "REC_FIELDS", "Laws", "Cell", "Simulation", "make_laws",
            "contact_time", "min_contact_time", "sample_diameters", "build_cell", "pack_cell", "benchmark",
@@ -58,60 +59,10 @@ TANGENTIAL_LAWS = ("cundall_strack", "coulomb_viscous", "walton_braun", "none")
 #: step engines: the serial reference loop (:func:`advance`) and the parallel one
 #: (:func:`frictionfem.granular.shear.parallel.advance_parallel`, the same bits on any number of threads)
 ENGINES = ("serial", "parallel")
-#: columns of the sampled record
-REC_FIELDS = ("t", "drive", "X", "Y", "VX", "F_spring", "F_spring_mean", "F_bottom_x_mean", "F_bottom_y_mean",
-              "F_plate_y_mean", "kinetic", "n_contacts", "max_overlap")
-_NREC = len(REC_FIELDS)
 
 
 # ----------------------------------------------------------------------------- neighbour list
-@njit(cache=True)
-def _min_image(dx, Lx):
-    if dx > 0.5 * Lx:
-        return dx - Lx
-    if dx < -0.5 * Lx:
-        return dx + Lx
-    return dx
-
-
-@njit(cache=True)
-def _pair_geometry(x, y, r, i, j, Lx):
-    """(dx, dy, d², r_i + r_j): the separation from grain i to grain j (minimum image in x), its square
-    length and the contact distance."""
-    dx = _min_image(x[j] - x[i], Lx)
-    dy = y[j] - y[i]
-    return dx, dy, dx * dx + dy * dy, r[i] + r[j]
-
-
-@njit(cache=True)
-def _unit_normal(dx, dy, d2):
-    """(d, n_x, n_y): the distance and the unit normal from i to j of a separation (dx, dy), d² = d2."""
-    d = math.sqrt(d2)
-    return d, dx / d, dy / d
-
-
-@njit(cache=True)
-def _kind(i, n_free, n_wall_end):
-    if i < n_free:
-        return 0
-    if i < n_wall_end:
-        return 1
-    return 2
-
-
-@njit(cache=True)
-def _pair_law(pl, gcoef, linear, meff, ri, rj):
-    """Per-pair normal-law parameters (k, γ) into pl[0], pl[1]: linear (one k, restitution
-    fixed by gcoef[1]) or Kuwabara–Kono (Hertz stiffness for the pair's radii)."""
-    if linear:
-        pl[0] = gcoef[0]
-        pl[1] = gcoef[1] * math.sqrt(gcoef[0] * meff)
-    else:
-        kh = gcoef[0] * math.sqrt(4.0 * ri * rj / (ri + rj))
-        pl[0] = kh
-        pl[1] = gcoef[1] * math.sqrt(meff * kh)
-
-
+# (the pair kernels both engines share are in .pairs, the plate and walls in .plate)
 @njit(cache=True)
 def _apply_pair(fx, fy, tq, r, i, j, fn, fs, nx, ny):
     """Add the normal force fn and tangential force fs of contact (i, j) (normal n from i
@@ -184,30 +135,6 @@ def _cell_grid(x, y, r, Lx, skin):
 
 
 @njit(cache=True)
-def _sort_merge_row(i, start, nbr, hist, start_old, nbr_old, hist_old):
-    """Sort row i of a new Verlet list ascending (insertion sort: rows are short) and carry the history
-    rows of the pairs that were in the old list."""
-    a = start[i]
-    b = start[i + 1]
-    for p in range(a + 1, b):
-        v = nbr[p]
-        q = p - 1
-        while q >= a and nbr[q] > v:
-            nbr[q + 1] = nbr[q]
-            q -= 1
-        nbr[q + 1] = v
-    if i + 1 < start_old.size:                   # merge with the old row: carry the histories
-        q = start_old[i]
-        qe = start_old[i + 1]
-        for p in range(a, b):
-            while q < qe and nbr_old[q] < nbr[p]:
-                q += 1
-            if q < qe and nbr_old[q] == nbr[p]:
-                for h in range(N_HISTORY):
-                    hist[p, h] = hist_old[q, h]
-
-
-@njit(cache=True)
 def build_neighbours(x, y, r, n_free, n_bottom, Lx, skin, start_old, nbr_old, hist_old):
     """Verlet list (CSR: row i holds the partners j > i, ascending, with |r_ij| < R_i + R_j + skin; no
     pairs of two grains of the same wall) from a cell list; the history rows of pairs already in the
@@ -234,65 +161,6 @@ def build_neighbours(x, y, r, n_free, n_bottom, Lx, skin, start_old, nbr_old, hi
 
 
 # ----------------------------------------------------------------------------- the step
-@njit(cache=True)
-def _plate_kick_drift(n_wall_end, N, half, dt, Lx, plate, bx, by, x, y, vx, vy, vpx, vpy, wp):
-    """The plate's first half-kick and drift (both engines): plate = [X, Y, VX, VY, AX, AY], and every
-    plate grain placed at its glued offset (bx, by) from it, moving with it (predicted velocity for the
-    tangential law in vpx, vpy; no rotation)."""
-    plate[2] += half * plate[4]
-    plate[3] += half * plate[5]
-    pvx = plate[2] + half * plate[4]
-    pvy = plate[3] + half * plate[5]
-    plate[0] += dt * plate[2]
-    plate[1] += dt * plate[3]
-    X = plate[0]
-    ox = X - Lx * math.floor(X / Lx)
-    for i in range(n_wall_end, N):
-        xn = bx[i] + ox
-        if xn >= Lx:
-            xn -= Lx
-        x[i] = xn
-        y[i] = by[i] + plate[1]
-        vx[i] = plate[2]
-        vy[i] = plate[3]
-        vpx[i] = pvx
-        vpy[i] = pvy
-        wp[i] = 0.0
-
-
-@njit(cache=True)
-def _walls_and_plate(n_free, n_wall_end, N, has_plate, ks, pp, vdrive, t, Mp, W, half, fx, fy, vx, vy, plate, acc):
-    """The second half-kick of the plate and the step's wall sums (both engines): the force on the
-    bottom wall, the spring force on the plate, its acceleration and velocity (given to every plate
-    grain), accumulated into ``acc`` = [spring, bottom x, bottom y, plate y, steps]; returns the spring force."""
-    fbx = 0.0
-    fby = 0.0
-    for i in range(n_free, n_wall_end):
-        fbx += fx[i]
-        fby += fy[i]
-    fsp = 0.0
-    fpy = 0.0
-    if has_plate:
-        fpx = 0.0
-        for i in range(n_wall_end, N):
-            fpx += fx[i]
-            fpy += fy[i]
-        fsp = ks * (pp[4] + vdrive * t - plate[0])
-        plate[4] = (fsp + fpx) / Mp
-        plate[5] = (fpy - W) / Mp
-        plate[2] += half * plate[4]
-        plate[3] += half * plate[5]
-        for i in range(n_wall_end, N):
-            vx[i] = plate[2]
-            vy[i] = plate[3]
-    acc[0] += fsp
-    acc[1] += fbx
-    acc[2] += fby
-    acc[3] += fpy
-    acc[4] += 1.0
-    return fsp
-
-
 @njit(cache=True)
 def advance(nsteps, step0, dt, sample_every, x, y, vx, vy, w, ax, ay, aw, r, inv_m, inv_I, bx, by, n_free,
             n_bottom, plate, pp, xref, yref, start, nbr, hist, ncode, npar, gcoef, tcode, tpar, skin, Lx, gravity,
@@ -811,7 +679,8 @@ class Simulation:
         threads0 = None
         if self.engine == "parallel":
             import numba
-            from .parallel import advance_parallel
+            from .parallel import advance_parallel, set_spin_count
+            set_spin_count()                  # before numba starts its threads (libgomp reads it at load)
             threads0 = numba.get_num_threads()
             nt = self.n_threads
             numba.set_num_threads(nt)

@@ -1,4 +1,4 @@
-"""Parallel DEM step of the sheared layer (issue 18): the serial engine's step of
+"""Parallel DEM step of the sheared layer: the serial engine's step of
 :func:`frictionfem.granular.shear.model.advance`, run on all cores with numba ``prange``, with the same
 bits.
 
@@ -25,22 +25,8 @@ tests/test_granular_shear.py).  Chunks are balanced by pair count (static schedu
 
 from __future__ import annotations
 
-import math
 import os
 from pathlib import Path
-
-# numba's OpenMP threads spin GOMP_SPINCOUNT times (default 3e5 pause instructions, ~0.1-1 ms) at every
-# barrier before they sleep.  This step synchronises twice per step, ~100 µs apart.  On an idle 2-core
-# machine (load 0.4-0.8, 2,000 grains, `studies/granular_shear.py --benchmark`) two threads gave 1.84e7
-# particle-steps/s with 3e5 spins, 1.82e7 with 3e4 and 1.0e7 with 300 (one thread: 1.36e7): with too few
-# spins the threads fall asleep between the parallel regions of a step and the wake-ups cost more than
-# the second core gains.  On an oversubscribed machine a spinning thread eats the time slice its partner
-# needs (load 4: 300 steps on 2 threads took 6.7 s with 3e5, 0.74 s with 3e4, 0.05-0.08 s with 0-300,
-# against 0.06-0.08 s on one thread).  3e4 keeps the idle-machine speed and bounds the loss on a busy
-# one; run.threads defaults to 1, where the setting does not matter.  Read when libgomp loads (the first
-# parallel call); set GOMP_SPINCOUNT or OMP_WAIT_POLICY yourself to override (300 on a busy machine).
-if "OMP_WAIT_POLICY" not in os.environ:
-    os.environ.setdefault("GOMP_SPINCOUNT", "30000")
 
 import numpy as np
 from numba import njit, prange
@@ -48,14 +34,38 @@ from numba import njit, prange
 from ...numba_cache import drop_stale_cache
 from .. import forces as _f
 from ..forces import N_HISTORY, _sign, normal_force_kernel, tangential_force_kernel
-from .model import _NREC, _kind, _plate_kick_drift, _walls_and_plate, _min_image, _pair_geometry, _pair_law, _sort_merge_row, _unit_normal
+from .pairs import _kind, _min_image, _pair_geometry, _pair_law, _sort_merge_row, _unit_normal
+from .plate import _NREC, _plate_kick_drift, _walls_and_plate
 
-drop_stale_cache(__file__, str(Path(__file__).parents[1] / "forces.py"), str(Path(__file__).with_name("model.py")))
+drop_stale_cache(__file__, str(Path(__file__).parents[1] / "forces.py"), str(Path(__file__).with_name("pairs.py")),
+                 str(Path(__file__).with_name("plate.py")))
 
-__all__ = ["advance_parallel", "build_neighbours_parallel", "reverse_index", "pair_forces"]
+__all__ = ["advance_parallel", "build_neighbours_parallel", "reverse_index", "pair_forces", "set_spin_count"]
 
 assert _NREC == 13
 assert _f.NORMAL_LAWS[0] == "linear" and _f.TANGENTIAL_LAWS[4] == "cundall_strack"
+
+
+def set_spin_count() -> None:
+    """Set ``GOMP_SPINCOUNT`` to 3e4 unless ``GOMP_SPINCOUNT`` or ``OMP_WAIT_POLICY`` is set already.
+
+    Call it before the process starts numba's threads (``numba.get_num_threads``/``set_num_threads`` or the
+    first parallel call; :meth:`~frictionfem.granular.shear.model.Simulation.run` does): libgomp reads the
+    variable once, when it loads, so it must be in the environment before then and has no effect after.
+
+    numba's OpenMP threads spin GOMP_SPINCOUNT times (default 3e5 pause instructions, ~0.1-1 ms) at every
+    barrier before they sleep.  This step synchronises twice per step, ~100 µs apart.  On an idle 2-core
+    machine (load 0.4-0.8, 2,000 grains, `studies/granular_shear.py --benchmark`) two threads gave 1.84e7
+    particle-steps/s with 3e5 spins, 1.82e7 with 3e4 and 1.0e7 with 300 (one thread: 1.36e7): with too few
+    spins the threads fall asleep between the parallel regions of a step and the wake-ups cost more than
+    the second core gains.  On an oversubscribed machine a spinning thread eats the time slice its partner
+    needs (load 4: 300 steps on 2 threads took 6.7 s with 3e5, 0.74 s with 3e4, 0.05-0.08 s with 0-300,
+    against 0.06-0.08 s on one thread).  3e4 keeps the idle-machine speed and bounds the loss on a busy
+    one; run.threads defaults to 1, where the setting does not matter.  Set GOMP_SPINCOUNT or
+    OMP_WAIT_POLICY yourself to override (300 on a busy machine).
+    """
+    if "OMP_WAIT_POLICY" not in os.environ:
+        os.environ.setdefault("GOMP_SPINCOUNT", "30000")
 
 
 # ----------------------------------------------------------------------------- neighbour list
@@ -199,7 +209,7 @@ def _balanced_bounds(weight_start, n, nch):
 
 @njit(parallel=True, cache=True)
 def _pair_laws(nch, start, nbr, r, inv_m, gcoef, linear, npar, pk, pg):
-    """Per-pair normal-law parameters (k, γ) of every pair of the list (model._pair_law), in nch chunks."""
+    """Per-pair normal-law parameters (k, γ) of every pair of the list (pairs._pair_law), in nch chunks."""
     N = start.size - 1
     b = _even_bounds(N, nch)
     for c in prange(nch):
