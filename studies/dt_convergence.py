@@ -11,7 +11,7 @@ The reference model at L/H = 4 is run to its first bulk slip at one mesh (defaul
   15 min at H/20).
 
 For each it prints μ_M_first, the time of the peak, the accepted steps and the wall time.
-What it showed (README, "Accuracy"): at H/20 the fixed-step runs converge (Δt = 0.01 and
+What it showed (docs/results/speed_accuracy.md, "Accuracy"): at H/20 the fixed-step runs converge (Δt = 0.01 and
 0.005 agree to 1e-4) on a late peak, after the last large precursor has arrested, and the
 explicit run agrees with them within 1 %; the adaptive default peaks earlier and lower,
 because that precursor runs away instead, and a tighter rtol does not move it back.

@@ -7,7 +7,7 @@ compiled kernel).  For each case the study reports the bulk slip's nucleation si
 direction, mean and largest front speed and class against c_s, c_R, c_p, and compares the
 switch times with the explicit run's, aligned on each run's last switch (the runs reach their
 first bulk slip at different times: they take different branches of the last precursors,
-README "Accuracy"), in units of the explicit step and of one element's shear-wave transit
+docs/results/speed_accuracy.md, "Accuracy"), in units of the explicit step and of one element's shear-wave transit
 h/c_s.  Where a front runs faster than c_p it shows |τ|/(μ_S p) along the base at the last
 recorded step before that region's first switch (and before the nucleation): was the region at
 threshold?

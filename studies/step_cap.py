@@ -2,7 +2,7 @@
 
 ``solver.resolve_fronts`` caps every step at dt_front, a quarter of one element's shear-wave
 transit time, so its steps shrink with the mesh.  At H/40 a cap four times longer kept μ_M, at
-H/20 not even 1.5 dt_front did (README, "The time step asked in distribution").  This study asks
+H/20 not even 1.5 dt_front did (docs/results/speed_accuracy.md, "The time step asked in distribution").  This study asks
 whether what matters is a step length in time units instead, one ``solver.dt_max`` for every mesh.
 
 For each case (mesh, P_ext, L/H, bulk slips; the reference model otherwise) it runs
@@ -12,7 +12,7 @@ For each case (mesh, P_ext, L/H, bulk slips; the reference model otherwise) it r
   solution: fixed Δt = 0.01 does at H/20, P_ext = 0.012);
 * ``rf``: ``solver.resolve_fronts = true`` (Δt ≤ dt_front).  At H/40 it is the reference instead of
   ``half`` (three cycles of ``half`` there are ≈ 355 k steps): it equals fixed Δt = dt_front/2 and
-  dt_front/4 on the first slip (README, "Accuracy");
+  dt_front/4 on the first slip (docs/results/speed_accuracy.md, "Accuracy");
 * ``cap_X``: the adaptive default with ``solver.dt_max = X`` (no step longer than X), for every X of
   ``--caps``;
 * ``default``: the adaptive default,
@@ -20,7 +20,7 @@ For each case (mesh, P_ext, L/H, bulk slips; the reference model otherwise) it r
 and reports per bulk-slip cycle μ_M and its relative difference from the reference, μ_M_steady
 (the mean over the cycles after the first), the steps and the wall time.  The bar is 1 % on every
 cycle.  Later cycles are sensitive: round-off alone moved the third cycle of the reference run by
-0.7 % (README, "Speed and accuracy"), so a later cycle off by a little more than 1 % is not by
+0.7 % (docs/results/speed_accuracy.md), so a later cycle off by a little more than 1 % is not by
 itself a bias of the step (an ensemble tells: ``studies/dt_convergence.py --ensemble``).
 
 Every run is a normal run folder ``<out>/<case>/<setting>/``.  A folder that holds a finished run
