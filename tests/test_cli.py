@@ -107,7 +107,7 @@ def test_keys_documents_every_key():
 
 @pytest.mark.parametrize("model, doc", [("block", "config_keys.md"), ("oned", "config_keys_oned.md"),
                                         ("gw", "config_keys_gw.md"), ("impact", "config_keys_impact.md"),
-                                        ("shear", "config_keys_shear.md")])
+                                        ("shear", "config_keys_shear.md"), ("block3d", "config_keys_block3d.md")])
 def test_config_key_docs_are_current(model, doc):
     """docs/config_keys*.md document every key exactly as `frictionfem keys --model` prints it."""
     from pathlib import Path

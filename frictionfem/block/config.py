@@ -60,7 +60,9 @@ KEYS = {
         "rho": F(1.0, "mass density", 0.0, lo_open=True),
         "eta1": F(1.41, "shear viscosity", 0.0),
         "eta2": F(1.41, "bulk (second) viscosity", 0.0),
-        "viscous_form": S("deviatoric", "form of the viscous stress", ("deviatoric", "full")),
+        "viscous_form": S("deviatoric", "form of the viscous stress: 'deviatoric' (lambda_v = eta2 - eta1, the d = 2 "
+                           "deviator), 'deviatoric3d' (lambda_v = eta2 - (2/3) eta1, the d = 3 deviator: the plane-strain "
+                           "limit of the 3D block) or 'full' (lambda_v = eta2)", ("deviatoric", "deviatoric3d", "full")),
         "plane": S("strain", "plane strain or plane stress", ("strain", "stress")),
     },
     "friction": {

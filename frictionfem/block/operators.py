@@ -14,6 +14,9 @@ Material (Kelvin–Voigt)
 ``viscous_form = "deviatoric"`` (default)
     σ_v = η1 (∇v + ∇vᵀ − (2/d)(∇·v) I) + η2 (∇·v) I, with d = 2,
     i.e. a "viscous Lamé pair" μ_v = η1, λ_v = η2 − η1;
+``viscous_form = "deviatoric3d"``
+    the same deviatoric form with d = 3 (as in the 3D block), λ_v = η2 − (2/3) η1: the 2D block
+    is then the plane-strain limit of the 3D one;
 ``viscous_form = "full"``
     σ_v = η1 (∇v + ∇vᵀ) + η2 (∇·v) I, i.e. μ_v = η1, λ_v = η2.
 
@@ -118,13 +121,35 @@ def elastic_lame(E: float, nu: float, plane: str) -> tuple[float, float]:
     return lam, mu
 
 
-def viscous_lame(eta1: float, eta2: float, form: str) -> tuple[float, float]:
-    """(λ_v, μ_v) of the viscous stress, see the module docstring."""
+def viscous_lame(eta1: float, eta2: float, form: str, dim: int = 2) -> tuple[float, float]:
+    """(λ_v, μ_v) of the viscous stress, see the module docstring.
+
+    Parameters
+    ----------
+    eta1, eta2 : float
+        shear and bulk (second) viscosities.
+    form : str
+        ``"deviatoric"`` (λ_v = η2 − (2/d) η1 with d = ``dim``), ``"deviatoric3d"`` (the d = 3
+        form whatever ``dim``: λ_v = η2 − (2/3) η1) or ``"full"`` (λ_v = η2).
+    dim : int
+        the dimension d of the deviatoric projection: 2 (the 2D block, default) or 3.
+
+    Returns
+    -------
+    tuple of float
+        (λ_v, μ_v), with μ_v = η1.
+    """
     if form == "deviatoric":
-        return eta2 - eta1, eta1
+        if dim == 2:
+            return eta2 - eta1, eta1
+        if dim == 3:
+            return eta2 - (2.0 / 3.0) * eta1, eta1
+        raise ValueError(f"dim must be 2 or 3, got {dim!r}")
+    if form == "deviatoric3d":
+        return eta2 - (2.0 / 3.0) * eta1, eta1
     if form == "full":
         return eta2, eta1
-    raise ValueError(f"material.viscous_form must be 'deviatoric' or 'full', got {form!r}")
+    raise ValueError(f"material.viscous_form must be 'deviatoric', 'deviatoric3d' or 'full', got {form!r}")
 
 
 def mesh_divisions(L: float, H: float, element_size: float) -> tuple[int, int]:

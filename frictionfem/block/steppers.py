@@ -155,6 +155,10 @@ class ImplicitStepper:
     # step matrix has a banded factor; False keeps the parts as separate calls (the algorithm
     # before, kept for studies/bench_block.py --only f and for the tests)
     fused = True
+    # the factorisation of the step matrix and the condensed base solve: a subclass with another
+    # mesh or base layout (the 3D block) swaps these two
+    factorise = staticmethod(factorise_spd)
+    base_solve = staticmethod(solve_contact_interface)
 
     def __init__(self, ops, cfg, loading: Loading):
         self.ops, self.cfg, self.loading = ops, cfg, loading
@@ -207,6 +211,10 @@ class ImplicitStepper:
         K.sort_indices()
         self._arr = {"K": K}
 
+    def normal_load(self) -> float:
+        """The nominal normal load F_N that the step control divides F_T by: P_ext·L per unit depth."""
+        return self.cfg.loading.P_ext * self.cfg.geometry.L
+
     # -- per step size ---------------------------------------------------------------
     def coefficients(self, dt: float):
         """(a_M, a_C, c_u): A = a_M M + a_C (C + c_u K) and u₁ = c_u v₁ + d.
@@ -237,7 +245,7 @@ class ImplicitStepper:
         ops = self.ops
         t0 = time.perf_counter()
         A = (aM * self.M + aC * ops.C + (aC * cu) * ops.K).tocsr()
-        lu = factorise_spd(A[self.F][:, self.F])
+        lu = self.factorise(A[self.F][:, self.F])
         t1 = time.perf_counter()
         bl = np.concatenate([self.b_loc, self.bz_loc])
         nbl = bl.size
@@ -351,8 +359,8 @@ class ImplicitStepper:
             V_tr = lev["lu"].solve(bF)[lev["bl"]]
         ti = time.perf_counter()
         law, mu_S, mu_K, v_c = self._fargs
-        sol = solve_contact_interface(V_tr, vz_target, lev["S"], v0, s0, law, mu_S, mu_K, v_c,
-                                      unilateral=self.unilateral, tol=self.tol, max_iter=self.max_iter)
+        sol = self.base_solve(V_tr, vz_target, lev["S"], v0, s0, law, mu_S, mu_K, v_c,
+                              unilateral=self.unilateral, tol=self.tol, max_iter=self.max_iter)
         tf = time.perf_counter()
         if not self.unilateral and P1 > 0 and np.any(sol.N < 0.0):
             self._tensile(int(np.argmin(sol.N)), sol.N, t1)
@@ -484,13 +492,13 @@ class ImplicitStepper:
         Ku = Ku_prev = np.zeros(n)
         nb = ops.base_x.size
         f = np.zeros(nb)
-        s = np.zeros(nb, dtype=np.int8)
+        s = np.zeros(ops.base_z.size, dtype=np.int8)       # one state per base node
         t = 0.0
         h_prev = None
         k = 0
         # the ladder dt_max·2⁻ᵏ, k = 0..kmax; a fixed-step run has the top rung only
         kmax = max(0, int(math.ceil(math.log2(self.dt_max / self.dt_min)))) if cfg.solver.adaptive else 0
-        FN = cfg.loading.P_ext * cfg.geometry.L
+        FN = self.normal_load()
         mu_S = cfg.friction.mu_S
         ratio0 = 0.0
         vb0 = np.zeros(nb)

@@ -1,0 +1,290 @@
+"""Finite-element operators of the 3D block (scikit-fem): mesh, K, C, M, loads, DOF maps.
+
+The block occupies 0 ≤ x ≤ L, 0 ≤ y ≤ W, 0 ≤ z ≤ H and is meshed with trilinear hexahedra
+(``MeshHex.init_tensor``, ``ElementVector(ElementHex1())``) of size about
+``mesh.element_size`` (rounded so that whole elements fit L, W and H).
+
+Material (Kelvin–Voigt), as in 2D (:mod:`frictionfem.block.operators`) with d = 3: the elastic
+Lamé pair λ = Eν/((1+ν)(1−2ν)), μ = E/(2(1+ν)); the viscous stress
+σ_v = η1 (∇v + ∇vᵀ − (2/3)(∇·v) I) + η2 (∇·v) I (``viscous_form = "deviatoric"``, the
+viscous Lamé pair μ_v = η1, λ_v = η2 − (2/3)η1) or η1 (∇v + ∇vᵀ) + η2 (∇·v) I (``"full"``,
+λ_v = η2).  Mass is lumped (row sums of the consistent mass, all positive for the trilinear hex).
+
+Boundary pieces
+---------------
+* top (z = H): uniform normal pressure, nodal loads ``f_top`` for a unit pressure;
+* base (z = 0): the friction nodes, each with its tangential DOFs (x, y) and normal DOF z;
+  ``trib`` are the tributary areas (∫ of the nodal shape function over the base);
+* rod: the trailing-face (x = 0) nodes with |z − h| ≤ rod_band across the whole width (at
+  least the row nearest to h) have u_x = U(t) prescribed, u_y and u_z free; F_T is their
+  summed reaction;
+* ``geometry.plane_strain = true`` holds u_y = 0 at every node (all y-DOFs prescribed): the
+  plane-strain limit, whose base friction is then along x only.
+
+The DOF maps carry the names the shared implicit stepper (:class:`frictionfem.block.steppers.ImplicitStepper`)
+reads: ``base_x`` holds the *tangential* DOFs of the friction nodes, component-major
+(``[x-DOFs; y-DOFs]``, x only under plane strain), ``base_z`` their normal DOFs, and
+``fixed_z_extra`` every DOF held at zero (the base z-DOFs of rod nodes and, under plane
+strain, the y-DOFs).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from skfem import Basis, BilinearForm, ElementHex1, ElementVector, FacetBasis, LinearForm, MeshHex, asm
+from skfem.helpers import dot
+from skfem.models.elasticity import linear_elasticity
+
+from ..block.operators import elastic_lame, mesh_divisions, viscous_lame
+
+__all__ = ["Block3DOperators", "build_operators", "mesh_divisions_3d", "cell_stress", "SparseFactor",
+           "factorise_sparse"]
+
+
+@dataclass
+class Block3DOperators:
+    """Everything the 3D stepper needs, in scikit-fem's interleaved global DOF numbering."""
+
+    mesh: MeshHex
+    basis: Basis
+    K: sp.csr_matrix
+    C: sp.csr_matrix
+    m: np.ndarray              # lumped mass per DOF
+    f_top: np.ndarray          # nodal load of a unit top pressure (z-components, negative)
+    base_x: np.ndarray         # tangential DOFs of the friction nodes, [x-DOFs; y-DOFs] (x only in plane strain)
+    base_z: np.ndarray         # z-DOFs of the friction nodes
+    base_nodes: np.ndarray     # mesh node index of each friction node
+    base_xy: np.ndarray        # (n, 2) coordinates (x, y) of the friction nodes
+    trib: np.ndarray           # tributary area of each friction node
+    rod_x: np.ndarray          # x-DOFs pushed by the rod
+    fixed_z_extra: np.ndarray  # DOFs held at zero (base z of rod nodes; every y-DOF under plane strain)
+    n_tangential: int          # tangential components per friction node: 2, or 1 under plane strain
+    nx: int
+    ny: int
+    nz: int
+    L: float
+    W: float
+    H: float
+    lam: float
+    mu: float
+    lam_v: float
+    mu_v: float
+
+    @property
+    def ndof(self) -> int:
+        """Number of degrees of freedom: three (u_x, u_y, u_z) per mesh node."""
+        return self.K.shape[0]
+
+    @property
+    def n_base_nodes(self) -> int:
+        """Number of friction nodes on the base."""
+        return int(self.base_z.size)
+
+    @property
+    def min_element_height(self) -> float:
+        """The smallest element edge, min(L/nx, W/ny, H/nz): what the stepper's front time scale uses."""
+        return min(self.L / self.nx, self.W / self.ny, self.H / self.nz)
+
+    @property
+    def x_dofs(self) -> np.ndarray:
+        """Indices of the u_x degrees of freedom, one per mesh node."""
+        return self.basis.nodal_dofs[0]
+
+    @property
+    def y_dofs(self) -> np.ndarray:
+        """Indices of the u_y degrees of freedom, one per mesh node."""
+        return self.basis.nodal_dofs[1]
+
+    @property
+    def z_dofs(self) -> np.ndarray:
+        """Indices of the u_z degrees of freedom, one per mesh node."""
+        return self.basis.nodal_dofs[2]
+
+    @property
+    def points(self) -> np.ndarray:
+        """Node coordinates, shape (n_nodes, 3), in units of H."""
+        return self.mesh.p.T
+
+    @property
+    def cells(self) -> np.ndarray:
+        """Hexahedra as (ncells, 8) node indices in VTK's order (bottom face, then top face, each
+        counter-clockwise seen from above)."""
+        t = self.mesh.t.T
+        p = self.mesh.p
+        out = np.empty_like(t)
+        for c in range(t.shape[0]):
+            nodes = t[c]
+            xyz = p[:, nodes]
+            lo = xyz.min(axis=1)
+            key = np.round((xyz - lo[:, None]) / np.maximum(np.ptp(xyz, axis=1)[:, None], 1e-300)).astype(int)
+            order = {(int(a), int(b), int(cc)): nodes[j] for j, (a, b, cc) in enumerate(key.T)}
+            out[c] = [order[(0, 0, 0)], order[(1, 0, 0)], order[(1, 1, 0)], order[(0, 1, 0)],
+                      order[(0, 0, 1)], order[(1, 0, 1)], order[(1, 1, 1)], order[(0, 1, 1)]]
+        return out
+
+    def nodal(self, vec: np.ndarray) -> np.ndarray:
+        """(ndof,) → (nnodes, 3)."""
+        return vec[self.basis.nodal_dofs].T
+
+
+def mesh_divisions_3d(L: float, W: float, H: float, element_size: float) -> tuple[int, int, int]:
+    """Elements along x, y and z for a block L × W × H meshed with cubes of side about ``element_size``.
+
+    Parameters
+    ----------
+    L, W, H : float
+        block length, width and height (units of H).
+    element_size : float
+        target element edge (units of H).
+
+    Returns
+    -------
+    tuple of int
+        (nx, ny, nz), each the nearest integer to the side over ``element_size`` and at least 1.
+    """
+    nx, nz = mesh_divisions(L, H, element_size)
+    ny, _ = mesh_divisions(W, H, element_size)
+    return nx, ny, nz
+
+
+def build_operators(cfg) -> Block3DOperators:
+    """Assemble the 3D block's operators.
+
+    Parameters
+    ----------
+    cfg : frictionfem.block3d.config.Config
+        a validated 3D block configuration.
+
+    Returns
+    -------
+    Block3DOperators
+        mesh, basis, K, C, lumped mass, unit top load and the DOF maps.
+    """
+    g, mat, msh = cfg.geometry, cfg.material, cfg.mesh
+    L, W, H = g.L, g.W, g.H
+    nx, ny, nz = mesh_divisions_3d(L, W, H, msh.element_size)
+    mesh = MeshHex.init_tensor(np.linspace(0.0, L, nx + 1), np.linspace(0.0, W, ny + 1),
+                               np.linspace(0.0, H, nz + 1))
+    tol = 1e-9 * max(L, W, H)
+    mesh = mesh.with_boundaries({
+        "bottom": lambda x: np.abs(x[2]) < tol,
+        "top": lambda x: np.abs(x[2] - H) < tol,
+    })
+    basis = Basis(mesh, ElementVector(ElementHex1()))
+    lam, mu = elastic_lame(mat.E, mat.nu, "strain")     # the 3D pair (plane strain's is the 3D one)
+    lam_v, mu_v = viscous_lame(mat.eta1, mat.eta2, mat.viscous_form, dim=3)
+    K = asm(linear_elasticity(lam, mu), basis).tocsr()
+    C = asm(linear_elasticity(lam_v, mu_v), basis).tocsr()
+    rho = mat.rho
+
+    @BilinearForm
+    def mass(u, v, w):
+        return rho * dot(u, v)
+
+    m = np.asarray(asm(mass, basis).sum(axis=1)).ravel()
+
+    @LinearForm
+    def unit_pressure(v, w):
+        return -v[2]
+
+    f_top = asm(unit_pressure, FacetBasis(mesh, basis.elem, facets=mesh.boundaries["top"]))
+
+    @LinearForm
+    def unit_x(v, w):
+        return v[0]
+
+    trib_all = asm(unit_x, FacetBasis(mesh, basis.elem, facets=mesh.boundaries["bottom"]))
+
+    xd, yd, zd = basis.nodal_dofs
+    p = mesh.p
+    base_nodes = np.flatnonzero(np.abs(p[2]) < tol)
+    left_nodes = np.flatnonzero(np.abs(p[0]) < tol)
+    dz = np.abs(p[2, left_nodes] - g.h)
+    rod_nodes = left_nodes[dz <= g.rod_band + tol]
+    if rod_nodes.size == 0:
+        rod_nodes = left_nodes[dz <= dz.min() + tol]
+    rod_x = np.sort(xd[rod_nodes])
+    friction_nodes = np.setdiff1d(base_nodes, rod_nodes)
+    # ordered by x, then y
+    friction_nodes = friction_nodes[np.lexsort((p[1, friction_nodes], p[0, friction_nodes]))]
+    fixed = [zd[np.intersect1d(base_nodes, rod_nodes)]]
+    if g.plane_strain:
+        fixed.append(yd)
+        base_t = xd[friction_nodes]
+        ntan = 1
+    else:
+        base_t = np.concatenate([xd[friction_nodes], yd[friction_nodes]])
+        ntan = 2
+    fixed_z_extra = np.unique(np.concatenate(fixed)).astype(np.int64)
+    return Block3DOperators(
+        mesh=mesh, basis=basis, K=K, C=C, m=m, f_top=f_top, base_x=base_t, base_z=zd[friction_nodes],
+        base_nodes=friction_nodes, base_xy=p[:2, friction_nodes].T.copy(), trib=trib_all[xd[friction_nodes]].copy(),
+        rod_x=rod_x, fixed_z_extra=fixed_z_extra, n_tangential=ntan, nx=nx, ny=ny, nz=nz, L=L, W=W, H=H,
+        lam=lam, mu=mu, lam_v=lam_v, mu_v=mu_v)
+
+
+def cell_stress(ops: Block3DOperators, u: np.ndarray, v: np.ndarray | None = None) -> np.ndarray:
+    """Stress at the quadrature points of every cell (elastic, plus viscous when ``v`` is given).
+
+    Parameters
+    ----------
+    ops : Block3DOperators
+        the operators of the mesh.
+    u, v : numpy.ndarray
+        displacement and (optional) velocity, (ndof,).
+
+    Returns
+    -------
+    numpy.ndarray
+        σ of shape (3, 3, ncells, nqp), units of E.
+    """
+    def sig(w, lam, mu):
+        gu = ops.basis.interpolate(w).grad          # (3, 3, nel, nqp)
+        eps = 0.5 * (gu + np.transpose(gu, (1, 0, 2, 3)))
+        tr = eps[0, 0] + eps[1, 1] + eps[2, 2]
+        return 2.0 * mu * eps + lam * tr[None, None] * np.eye(3)[:, :, None, None]
+
+    s = sig(u, ops.lam, ops.mu)
+    if v is not None:
+        s = s + sig(v, ops.lam_v, ops.mu_v)
+    return s
+
+
+class SparseFactor:
+    """Sparse direct factor of a symmetric positive definite step matrix (SuperLU, ``scipy.sparse.linalg.splu``,
+    with a minimum-degree ordering of AᵀA + A): what a 3D mesh needs, where a banded factor's
+    band grows with the cross-section.
+
+    Parameters
+    ----------
+    A : scipy.sparse matrix
+        the square matrix to factorise (converted to CSC).
+    """
+
+    def __init__(self, A: sp.spmatrix):
+        import scipy.sparse.linalg as spla
+        self.lu = spla.splu(sp.csc_matrix(A), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                            options={"SymmetricMode": True})
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        """Solve A x = b; ``b`` of shape (n,) or (n, k) (many columns at once), x the same shape."""
+        return self.lu.solve(np.asarray(b, dtype=np.float64))
+
+
+def factorise_sparse(A: sp.spmatrix) -> SparseFactor:
+    """A solver object with ``.solve(b)`` for an SPD sparse matrix (:class:`SparseFactor`).
+
+    Parameters
+    ----------
+    A : scipy.sparse matrix
+        symmetric positive definite.
+
+    Returns
+    -------
+    SparseFactor
+        its factor.
+    """
+    return SparseFactor(A)

@@ -1,0 +1,372 @@
+"""Run the 3D block: operators, the implicit integrator, the observables and the run folder.
+
+>>> from frictionfem.block3d.config import load_config
+>>> from frictionfem.block3d.run import simulate
+>>> cfg = load_config("models/iwashita2023_3d.toml", [])
+>>> res = simulate(cfg, out="runs/iwashita2023_3d")     # doctest: +SKIP
+>>> res.summary["mu_M_first"]                           # doctest: +SKIP
+
+Stages as in 2D: P_ext ramped on over ``loading.preload_time`` and held as long again, then
+the rod pushes with a velocity ramped from 0 to V over ``loading.ramp_time``; the run stops
+after ``loading.n_slip_events`` bulk slips have ended, in steady sliding, at ``loading.U_max``
+or at ``solver.max_steps``.
+
+Observables (forces are totals, F_N = P_ext·L·W)
+------------------------------------------------
+ratio
+    F_T/F_N, F_T the rod reaction.
+unstuck node
+    a base node lifted off, or slipping faster than :data:`SLIP_THRESHOLD` × V.  (A node can
+    stay in the solver's slipping set while it creeps ever slower at its friction limit, e.g.
+    the Poisson spreading of the base under the preload; it is not counted.)
+slipped area A
+    the summed tributary area of the unstuck base nodes; its x- and y-extent are the spans
+    (max − min) of those nodes' coordinates (0 for none or one node).
+bulk slip
+    starts at the first step (after the push began) at which every friction node is unstuck;
+    ends when fewer than half are.  Cycle k runs from the end of bulk slip k−1 (the start of
+    the push for k = 0) to the end of bulk slip k; μ_M of a cycle is its largest F_T/F_N (as in
+    2D, the bulk slip included: with a vector friction the base can start sliding while part of
+    its friction still points across the push).
+critical area A_c
+    the slipped area at the last step before a bulk slip starts; ``A_c_quasi_static`` the slipped
+    area at the last step before it at which the largest slip speed was at most
+    min(v_c, 10 V) (the quasi-static precursor, as the 2D block's ℓ_c "last_quasi_static").
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..result import Result
+from .operators import build_operators
+from .steppers import ImplicitStepper3D, Loading
+
+__all__ = ["Observer3D", "simulate", "write_hex_vtu", "HexPVDWriter", "HISTORY_COLUMNS"]
+
+#: a slipping node counts as unstuck above this fraction of the rod speed loading.V
+SLIP_THRESHOLD = 0.1
+
+#: the columns of history.csv
+HISTORY_COLUMNS = ("step", "t", "dt", "U", "F_T", "F_N", "ratio", "A", "A_x_extent", "A_y_extent", "n_stuck",
+                   "n_lifted", "max_slip_rate", "in_event", "cycle")
+
+
+class Observer3D:
+    """The observables of one 3D run (see the module docstring); reads each accepted step.
+
+    Parameters
+    ----------
+    ops : frictionfem.block3d.operators.Block3DOperators
+        the operators.
+    cfg : frictionfem.block3d.config.Config
+        the configuration.
+    t_push : float
+        start of the push.
+    """
+
+    def __init__(self, ops, cfg, t_push: float):
+        self.ops, self.cfg, self.t_push = ops, cfg, t_push
+        g = cfg.geometry
+        self.F_N = cfg.loading.P_ext * g.L * g.W
+        self.nb = ops.n_base_nodes
+        self.every = cfg.output.history_every
+        self.rows: list[tuple] = []
+        self.in_event = False
+        self.cycle = 0
+        self.peak = [-math.inf]
+        self.peak_U = [math.nan]
+        self.events: list[dict] = []
+        self.A_prev = 0.0
+        self.A_qs = math.nan
+        self.fast_rate = min(cfg.friction.v_c, 10.0 * cfg.loading.V)
+        self.n_steps = 0
+        self.new_events: list[str] = []
+        self.v_threshold = SLIP_THRESHOLD * cfg.loading.V
+
+    def unstuck(self, s) -> np.ndarray:
+        """Per base node: lifted off, or slipping faster than the threshold (see the module docstring)."""
+        d = self.ops.n_tangential
+        vt = np.asarray(s.v_base).reshape(d, -1)
+        speed = np.sqrt(np.sum(vt * vt, axis=0))
+        return (s.state == 2) | ((s.state != 0) & (speed > self.v_threshold))
+
+    @property
+    def n_events(self) -> int:
+        """Bulk slips that have ended."""
+        return sum(1 for e in self.events if "end_t" in e)
+
+    def slipped(self, un):
+        """(A, x-extent, y-extent) of the nodes flagged in ``un`` (bool per base node)."""
+        if not un.any():
+            return 0.0, 0.0, 0.0
+        xy = self.ops.base_xy[un]
+        return float(self.ops.trib[un].sum()), float(np.ptp(xy[:, 0])), float(np.ptp(xy[:, 1]))
+
+    def observe(self, s) -> None:
+        """Take one accepted step ``s`` (a :class:`frictionfem.block.steppers.StepState`); afterwards
+        ``new_events`` lists ``"bulk_start"`` / ``"bulk_end"`` if the step started or ended a bulk slip."""
+        self.n_steps += 1
+        self.new_events = []
+        ratio = s.F_T / self.F_N
+        un = self.unstuck(s)
+        A, ax, ay = self.slipped(un)
+        n_un = int(np.count_nonzero(un))
+        pushing = s.t > self.t_push
+        if pushing and ratio > self.peak[-1]:
+            self.peak[-1], self.peak_U[-1] = ratio, s.U
+        if pushing and not self.in_event and n_un == self.nb:
+            self.in_event = True
+            self.events.append({"start_t": s.t, "start_U": s.U, "A_c": self.A_prev, "A_c_quasi_static": self.A_qs,
+                                "cycle": self.cycle})
+            self.new_events.append("bulk_start")
+        elif self.in_event and n_un < 0.5 * self.nb:
+            self.in_event = False
+            self.events[-1].update({"end_t": s.t, "end_U": s.U})
+            self.cycle += 1
+            self.A_qs = math.nan
+            self.peak.append(-math.inf)
+            self.peak_U.append(math.nan)
+            self.new_events.append("bulk_end")
+        self.A_prev = A
+        d = self.ops.n_tangential
+        vt = np.asarray(s.v_base).reshape(d, -1)
+        vmax = float(np.max(np.sqrt(np.sum(vt * vt, axis=0)), initial=0.0))
+        if not self.in_event and vmax <= self.fast_rate:
+            self.A_qs = A
+        if self.n_steps % self.every == 0 or self.new_events:
+            self.rows.append((s.step, s.t, s.dt, s.U, s.F_T, self.F_N, ratio, A, ax, ay, self.nb - n_un,
+                              int(np.count_nonzero(s.state == 2)), vmax, int(self.in_event), self.cycle))
+
+    def history(self) -> dict:
+        """The recorded rows as ``{column: numpy array}`` (:data:`HISTORY_COLUMNS`)."""
+        cols = list(zip(*self.rows)) if self.rows else [[] for _ in HISTORY_COLUMNS]
+        return {k: np.asarray(v) for k, v in zip(HISTORY_COLUMNS, cols)}
+
+    def summary(self) -> dict:
+        """μ_M per cycle (cycles whose bulk slip started), μ_M_first, F_N, A_c per bulk slip and A_c_first,
+        the bulk slips, the number of accepted steps."""
+        for e in self.events:
+            e["mu_M"], e["U_at_mu_M"] = self.peak[e["cycle"]], self.peak_U[e["cycle"]]
+        mu_M = [e["mu_M"] for e in self.events]
+        A_c = [e["A_c"] for e in self.events]
+        return {"mu_M": mu_M, "mu_M_first": mu_M[0] if mu_M else math.nan,
+                "U_at_mu_M": [e["U_at_mu_M"] for e in self.events], "F_N": self.F_N,
+                "A_c": A_c, "A_c_first": A_c[0] if A_c else math.nan,
+                "A_c_quasi_static": [e["A_c_quasi_static"] for e in self.events],
+                "A_c_over_A": [a / (self.cfg.geometry.L * self.cfg.geometry.W) for a in A_c],
+                "n_slip_events": self.n_events, "events": self.events, "n_steps": self.n_steps}
+
+
+def _stop_reason(obs: Observer3D, s, cfg):
+    """Why the run stops after ``s`` ("n_slip_events", "steady_sliding", "U_max", "max_steps"), or None."""
+    n_target = cfg.loading.n_slip_events
+    if obs.n_events >= n_target:
+        return "n_slip_events"
+    if len(obs.events) >= n_target and obs.in_event:
+        ev = obs.events[-1]
+        if s.U - ev["start_U"] >= max(ev["start_U"], 1e-12):
+            return "steady_sliding"
+    if s.U >= cfg.loading.U_max:
+        return "U_max"
+    if s.step >= cfg.solver.max_steps:
+        return "max_steps"
+    return None
+
+
+def write_hex_vtu(path, points, cells, point_data=None, compression="zlib") -> Path:
+    """Atomically write a hexahedral mesh (VTK_HEXAHEDRON, VTK's node order) with point data to ``.vtu``.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        destination file (its directory must exist).
+    points : numpy.ndarray
+        (N, 3) node coordinates.
+    cells : numpy.ndarray
+        (M, 8) node indices.
+    point_data : mapping, optional
+        per-node arrays, (N,) or (N, k).
+    compression : {"zlib", None}
+        compression of the binary data.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
+    import meshio
+    from ..io.rundir import atomic_path
+    from ..io.vtk import prepare_array
+    pts = np.ascontiguousarray(points, dtype=np.float64)
+    pdata = {str(k): prepare_array(v, len(pts), str(k)) for k, v in (point_data or {}).items()}
+    mesh = meshio.Mesh(pts, [("hexahedron", np.asarray(cells, dtype=np.int64))], point_data=pdata)
+    with atomic_path(path) as tmp:
+        meshio.write(tmp, mesh, file_format="vtu", binary=True, compression=compression)
+    return Path(path)
+
+
+class HexPVDWriter:
+    """A time series of hexahedral snapshots and its ParaView collection (``<name>.pvd``), in the layout of
+    :class:`frictionfem.io.vtk.PVDWriter`.
+
+    Parameters
+    ----------
+    run_dir : path
+        run folder; snapshots go to ``run_dir/<name>/<name>_<index:05d>.vtu``.
+    name : str
+        base name of the collection.
+    """
+
+    def __init__(self, run_dir, name: str = "fields"):
+        self.run_dir = Path(run_dir)
+        self.name = name
+        self.data_dir = self.run_dir / name
+        self.data_dir.mkdir(parents=True, exist_ok=True)
+        self.pvd_path = self.run_dir / f"{name}.pvd"
+        self.entries: list[tuple[float, str]] = []
+
+    def write(self, t: float, points, cells, point_data=None) -> Path:
+        """Write one snapshot at time ``t`` (strictly after the previous one: repeats are skipped) and
+        rewrite the collection.
+
+        Parameters
+        ----------
+        t : float
+            snapshot time.
+        points, cells, point_data
+            as for :func:`write_hex_vtu`.
+
+        Returns
+        -------
+        pathlib.Path
+            the ``.vtu`` written (or the previous one for a repeated time).
+        """
+        from ..io.rundir import write_text_atomic
+        from ..io.vtk import pvd_text
+        if self.entries and t <= self.entries[-1][0]:
+            return self.data_dir / Path(self.entries[-1][1]).name
+        fname = f"{self.name}_{len(self.entries):05d}.vtu"
+        out = write_hex_vtu(self.data_dir / fname, points, cells, point_data)
+        self.entries.append((float(t), f"{self.name}/{fname}"))
+        write_text_atomic(self.pvd_path, pvd_text(self.entries))
+        return out
+
+
+def _fields(ops, s) -> dict:
+    nn = ops.mesh.p.shape[1]
+    stuck = -np.ones(nn, dtype=np.int8)
+    slipping = -np.ones(nn, dtype=np.int8)
+    stuck[ops.base_nodes] = (s.state == 0).astype(np.int8)
+    slipping[ops.base_nodes] = (s.state == 1).astype(np.int8)
+    return {"displacement": ops.nodal(s.u), "velocity": ops.nodal(s.v), "base_stuck": stuck,
+            "base_slipping": slipping}
+
+
+def simulate(config, out=None, force: bool = False, progress: bool = False) -> Result:
+    """Run the 3D block described by a validated :class:`frictionfem.block3d.config.Config`.
+
+    Parameters
+    ----------
+    config : Config
+        from :func:`frictionfem.block3d.config.load_config` or ``validate``.
+    out : path or None
+        run folder (refused if it exists and is not empty, unless ``force``); None writes nothing.
+    force : bool
+        write into an existing non-empty run folder.
+    progress : bool
+        print a line of progress at every bulk slip and every 500 steps.
+
+    Returns
+    -------
+    Result
+        ``summary`` (``mu_M`` per cycle, ``mu_M_first``, ``F_N``, ``A_c``, ``A_c_first``, ``n_steps``,
+        ``ndof``, ``wall_time_s``, ``stop_reason``, ``t_first_bulk_s`` the wall time to the first bulk
+        slip, ...), ``history`` (t, U, F_T, F_N, ratio, A, A_x_extent, A_y_extent, ...), ``run_dir``.
+
+    Raises
+    ------
+    frictionfem.io.rundir.RunDirExists
+        when ``out`` exists, is not empty and ``force`` is false.
+    frictionfem.block.interface.TensileContact
+        with ``friction.contact = "bilateral"``, when the base pressure turns tensile.
+    frictionfem.block.interface.InterfaceNotConverged
+        when the base solve fails at the smallest step size.
+    """
+    cfg = config
+    run_dir = writer = None
+    if out is not None:
+        from ..io import rundir
+        run_dir = rundir.start_run(out, cfg.to_toml(), force=force)
+        if cfg.output.vtk:
+            writer = HexPVDWriter(run_dir)
+    wall0 = time.perf_counter()
+    ops = build_operators(cfg)
+    t_assembly = time.perf_counter() - wall0
+    ld = Loading.from_config(cfg)
+    stepper = ImplicitStepper3D(ops, cfg, ld)
+    obs = Observer3D(ops, cfg, ld.t_push)
+    cells = ops.cells if writer is not None else None
+    next_snap = 0.0
+    stop_reason = "max_steps"
+    last = None
+    t_first = math.nan
+    from threadpoolctl import threadpool_limits
+    limiter = threadpool_limits(limits=cfg.solver.blas_threads, user_api="blas")
+    try:
+        for s in stepper.run():
+            last = s
+            obs.observe(s)
+            if "bulk_start" in obs.new_events and not math.isfinite(t_first):
+                t_first = time.perf_counter() - wall0
+            if writer is not None and (s.t >= next_snap or obs.new_events):
+                writer.write(s.t, ops.points, cells, _fields(ops, s))
+                if s.t >= next_snap:
+                    next_snap = (math.floor(s.t / cfg.output.vtk_interval) + 1) * cfg.output.vtk_interval
+            if progress and (obs.new_events or s.step % 500 == 0):
+                print(f"step {s.step}: t = {s.t:.2f}, U = {s.U:.3e}, F_T/F_N = {s.F_T / obs.F_N:.4f}, "
+                      f"dt = {s.dt:.2e} {' '.join(obs.new_events)}", flush=True)
+            reason = _stop_reason(obs, s, cfg)
+            if reason is not None:
+                stop_reason = reason
+                break
+    finally:
+        limiter.restore_original_limits()
+    summary = obs.summary()
+    summary.update({
+        "wall_time_s": time.perf_counter() - wall0, "t_first_bulk_s": t_first, "stop_reason": stop_reason,
+        "t_end": last.t if last else 0.0, "U_end": last.U if last else 0.0, "ndof": ops.ndof,
+        "n_base_nodes": ops.n_base_nodes, "mesh": {"nx": ops.nx, "ny": ops.ny, "nz": ops.nz},
+        "n_factorisations": stepper.n_factorisations, "rejected_steps": dict(stepper.rejections),
+    })
+    timing = dict(stepper.timing)
+    timing["assembly"] = t_assembly
+    summary["timing_s"] = timing
+    hist = obs.history()
+    res = Result(config=cfg, summary=summary, history=hist, interface={}, run_dir=run_dir, timing=timing)
+    if run_dir is not None:
+        _write_run(res, run_dir)
+    return res
+
+
+def _write_run(res: Result, run_dir: Path) -> None:
+    """history.csv, plots/ratio_vs_U.png and, last, summary.json."""
+    from ..io import rundir
+    cfg = res.config
+    rundir.write_csv_atomic(run_dir / "history.csv", res.history)
+    if cfg.output.plots:
+        from ..io import plots
+        pdir = run_dir / "plots"
+        pdir.mkdir(exist_ok=True)
+        h, sm = res.history, res.summary
+        push = h["U"] > 0
+        g = cfg.geometry
+        plots.plot_ratio_vs_U(pdir / "ratio_vs_U.png", h["U"][push], h["ratio"][push], sm["U_at_mu_M"], sm["mu_M"],
+                              mu_S=cfg.friction.mu_S, mu_K=cfg.friction.mu_K,
+                              title=f"3D: L={g.L:g}, W={g.W:g}, H={g.H:g}, P_ext={cfg.loading.P_ext:g}",
+                              xlabel="rod displacement $U/H$", ylabel="$F_T/F_N$")
+    rundir.finish_run(run_dir, res.summary)

@@ -1,0 +1,299 @@
+"""The 3D block (frictionfem.block3d): operators, the vector base solve, limits and the command line."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from frictionfem import friction
+from frictionfem.block.interface import solve_contact_interface
+from frictionfem.block3d.config import ConfigError, validate
+from frictionfem.block3d.interface import solve_vector_interface
+from frictionfem.block3d.operators import build_operators, cell_stress
+from frictionfem.block3d.run import simulate
+
+ROOT = Path(__file__).resolve().parents[1]
+MODEL = ROOT / "models" / "iwashita2023_3d.toml"
+
+# a fast loading programme shared by the dynamic tests
+FAST = {"loading": {"preload_time": 5.0, "ramp_time": 5.0, "V": 1e-4, "n_slip_events": 1},
+        "output": {"vtk": False, "plots": False}}
+
+
+def _cfg(**sections):
+    raw = {"meta": {"model": "block3d"}, **{k: dict(v) for k, v in FAST.items()}}
+    for sec, vals in sections.items():
+        raw.setdefault(sec, {}).update(vals)
+    return validate(raw)
+
+
+# ----------------------------------------------------------------------------- operators
+def test_patch_uniform_pressure_on_a_frictionless_base():
+    """A unit-cube block under top pressure P on a frictionless bilateral base: uniaxial stress,
+    σ_zz = −P and the other components 0 at every quadrature point, u linear (u_z = −P z/E,
+    u_x = ν P x/E, u_y = ν P y/E)."""
+    cfg = _cfg(geometry={"L": 1.0, "W": 1.5, "H": 1.0, "h": 0.5}, mesh={"element_size": 0.5}, material={"nu": 0.3, "E": 2.0})
+    ops = build_operators(cfg)
+    P = 0.004
+    p = ops.mesh.p
+    base = np.flatnonzero(np.abs(p[2]) < 1e-12)
+    o = int(np.flatnonzero((np.abs(p[0]) < 1e-12) & (np.abs(p[1]) < 1e-12) & (np.abs(p[2]) < 1e-12))[0])
+    a = int(np.flatnonzero((np.abs(p[0] - 1.0) < 1e-12) & (np.abs(p[1]) < 1e-12) & (np.abs(p[2]) < 1e-12))[0])
+    xd, yd, zd = ops.basis.nodal_dofs
+    fixed = np.unique(np.concatenate([zd[base], [xd[o], yd[o], yd[a]]]))
+    free = np.setdiff1d(np.arange(ops.ndof), fixed)
+    import scipy.sparse.linalg as spla
+    u = np.zeros(ops.ndof)
+    K = ops.K.tocsr()
+    u[free] = spla.spsolve(K[free][:, free].tocsc(), P * ops.f_top[free])
+    s = cell_stress(ops, u)
+    assert np.max(np.abs(s[2, 2] + P)) <= 1e-9 * P
+    off = [s[i, j] for i in range(3) for j in range(3) if (i, j) != (2, 2)]
+    assert np.max(np.abs(off)) <= 1e-9 * P
+    E, nu = 2.0, 0.3
+    np.testing.assert_allclose(u[zd], -P * p[2] / E, atol=1e-9 * P)
+    np.testing.assert_allclose(u[xd], nu * P * p[0] / E, atol=1e-9 * P)
+    np.testing.assert_allclose(u[yd], nu * P * p[1] / E, atol=1e-9 * P)
+    # the unit load sums to the top area; tributary areas sum to the base area (less the rod's nodes: none here)
+    assert ops.f_top.sum() == pytest.approx(-1.5, rel=1e-12)
+    assert ops.trib.sum() == pytest.approx(1.5, rel=1e-12)
+
+
+def test_viscous_pair_is_the_three_dimensional_deviator():
+    """C is the elasticity operator of (λ_v, μ_v) = (η2 − (2/3)η1, η1), and of (η2, η1) for "full"."""
+    cfg = _cfg(mesh={"element_size": 0.5}, geometry={"W": 1.0}, material={"eta1": 1.2, "eta2": 0.9})
+    ops = build_operators(cfg)
+    assert (ops.lam_v, ops.mu_v) == pytest.approx((0.9 - 0.8, 1.2))
+    full = build_operators(cfg.replace(**{"material.viscous_form": "full"}))
+    assert (full.lam_v, full.mu_v) == pytest.approx((0.9, 1.2))
+    from skfem import asm
+    from skfem.models.elasticity import linear_elasticity
+    C = asm(linear_elasticity(0.9 - 0.8, 1.2), ops.basis)
+    assert abs(C - ops.C).max() <= 1e-12 * abs(C).max()
+
+
+def test_rod_spans_the_width_and_plane_strain_holds_every_y_dof():
+    cfg = _cfg(geometry={"W": 1.0, "h": 0.3, "rod_band": 0.05, "plane_strain": True}, mesh={"element_size": 0.25})
+    ops = build_operators(cfg)
+    p = ops.mesh.p
+    rod_nodes = np.flatnonzero(np.isin(ops.x_dofs, ops.rod_x))
+    assert np.all(p[0, rod_nodes] == 0.0)
+    assert np.all(np.abs(p[2, rod_nodes] - 0.25) < 1e-12)      # the one row within the band
+    assert set(np.round(p[1, rod_nodes], 12)) == set(np.round(np.linspace(0, 1, 5), 12))
+    assert set(ops.y_dofs) <= set(ops.fixed_z_extra)
+    assert ops.n_tangential == 1 and ops.base_x.size == ops.n_base_nodes
+    free = build_operators(cfg.replace(**{"geometry.plane_strain": False}))
+    assert free.n_tangential == 2 and free.base_x.size == 2 * free.n_base_nodes
+
+
+# ----------------------------------------------------------------------------- the vector base solve
+def _spd(n, rng):
+    A = rng.standard_normal((n, n))
+    return A @ A.T + n * np.eye(n)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_vector_solve_with_one_tangential_component_is_the_2d_solve(seed):
+    """d = 1: the same stick/slip/contact solution as the 2D solver, on random problems."""
+    rng = np.random.default_rng(seed)
+    n = 6
+    S = _spd(2 * n, rng) * 1e5
+    V_tr = np.concatenate([rng.normal(0, 2e-5, n), rng.normal(-1e-5, 1e-5, n)])
+    vz = np.zeros(n)
+    args = ("hyperbolic", 0.38, 0.1, 4.81e-4)
+    a = solve_contact_interface(V_tr, vz, S, np.zeros(n), np.zeros(n, np.int8), *args)
+    b = solve_vector_interface(V_tr, vz, S, np.zeros(n), np.zeros(n, np.int8), *args)
+    np.testing.assert_allclose(b.f, a.f, rtol=1e-8, atol=1e-12)
+    np.testing.assert_allclose(b.N, a.N, rtol=1e-8, atol=1e-12)
+    np.testing.assert_allclose(b.v, a.v, rtol=1e-7, atol=1e-14)
+    assert np.array_equal(b.state == 0, a.state == 0) and np.array_equal(b.state == 2, a.state == 2)
+
+
+@pytest.mark.parametrize("law", ["hyperbolic", "exponential", "linear"])
+def test_vector_slip_of_one_isotropic_node_follows_the_law(law):
+    """One node with S = k I: it slips along the trial velocity with |v| from the law's scalar update
+    (friction.local_slip_speed), τ = −μ(|v|) N v/|v|; below threshold it sticks with τ = −k v_tr."""
+    k, N_tr = 1e4, 0.3
+    S = k * np.eye(3)
+    mu_S, mu_K, v_c = 0.38, 0.1, 4.81e-4
+    vtr = np.array([3e-3, -2e-3])
+    V_tr = np.array([vtr[0], vtr[1], -N_tr / k])
+    sol = solve_vector_interface(V_tr, np.zeros(1), S, np.zeros(2), np.zeros(1, np.int8), law, mu_S, mu_K, v_c,
+                                 tol=1e-13)
+    assert sol.state[0] == 1
+    N = sol.N[0]
+    assert N == pytest.approx(N_tr, rel=1e-12)
+    w = friction.local_slip_speed(np.hypot(*vtr), 1.0 / k, N, law, mu_S, mu_K, v_c)
+    v = sol.v
+    assert np.hypot(*v) == pytest.approx(w, rel=1e-8)
+    assert v[0] * vtr[1] - v[1] * vtr[0] == pytest.approx(0.0, abs=1e-12 * w * np.hypot(*vtr))
+    m = friction.mu(np.hypot(*v), law, mu_S, mu_K, v_c)
+    np.testing.assert_allclose(sol.f, -m * N * v / np.hypot(*v), rtol=1e-8)
+    small = solve_vector_interface(np.array([5e-6, 5e-6, -N_tr / k]), np.zeros(1), S, np.zeros(2),
+                                   np.zeros(1, np.int8), law, mu_S, mu_K, v_c)
+    assert small.state[0] == 0 and np.all(small.v == 0.0)
+    np.testing.assert_allclose(small.f, -k * np.array([5e-6, 5e-6]), rtol=1e-12)
+
+
+def test_vector_solve_lifts_a_node_pulled_off():
+    """Unilateral contact: a node whose trial normal force is tensile lifts off with τ = 0, N = 0."""
+    S = 10.0 * np.eye(6)
+    V_tr = np.array([1e-3, 0.0, 0.0, 0.0, 0.02, -0.02])     # node 0 pulled up (tensile), node 1 pressed
+    sol = solve_vector_interface(V_tr, np.zeros(2), S, np.zeros(4), np.zeros(2, np.int8),
+                                 "hyperbolic", 0.38, 0.1, 4.81e-4)
+    assert sol.state[0] == 2 and sol.N[0] == pytest.approx(0.0, abs=1e-14)
+    assert np.allclose(sol.f[[0, 2]], 0.0, atol=1e-14) and sol.N[1] == pytest.approx(0.2)
+
+
+# ----------------------------------------------------------------------------- dynamics: limits
+def test_equal_static_and_kinetic_friction_give_mu_M_equal_mu_K():
+    """μ_S = μ_K = μ (no weakening): the peak F_T/F_N before the bulk slip is μ within 0.5 %, and the
+    whole base slides at F_T/F_N = μ."""
+    mu = 0.3
+    cfg = _cfg(geometry={"L": 1.0, "W": 1.0, "h": 0.25}, mesh={"element_size": 0.25},
+               friction={"law": "amontons", "mu_S": mu, "mu_K": mu},
+               loading={"n_slip_events": 2, "U_max": 0.008})     # slide on until U_max
+    res = simulate(cfg)
+    s, h = res.summary, res.history
+    assert len(s["events"]) >= 1
+    assert s["mu_M_first"] == pytest.approx(mu, rel=5e-3)
+    # the base starts sliding while part of its friction still points across the push (the Poisson
+    # spreading of the preload); F_T/F_N then rises to μ, never above
+    assert np.max(h["ratio"]) <= mu * 1.005
+    assert abs(h["ratio"][-1] - mu) <= 5e-3 * mu
+
+
+def test_symmetry_about_the_mid_width():
+    """The block and its loading are symmetric about y = W/2: so is the solution, to round-off
+    (u_x, u_z even, u_y odd), up to and through the first bulk slip."""
+    cfg = _cfg(geometry={"L": 1.0, "W": 1.0, "h": 0.25}, mesh={"element_size": 0.25})
+    from frictionfem.block3d.steppers import ImplicitStepper3D, Loading
+    ops = build_operators(cfg)
+    st = ImplicitStepper3D(ops, cfg, Loading.from_config(cfg))
+    p = ops.mesh.p
+    key = {tuple(np.round(q, 9)): i for i, q in enumerate(p.T)}
+    mirror = np.array([key[(round(x, 9), round(cfg.geometry.W - y, 9), round(z, 9))] for x, y, z in p.T])
+    xd, yd, zd = ops.basis.nodal_dofs
+    worst, slipped = 0.0, False
+    for s in st.run():
+        scale = max(np.max(np.abs(s.u)), 1e-30)
+        d = max(np.max(np.abs(s.u[xd] - s.u[xd[mirror]])), np.max(np.abs(s.u[zd] - s.u[zd[mirror]])),
+                np.max(np.abs(s.u[yd] + s.u[yd[mirror]])))
+        worst = max(worst, d / scale)
+        if s.U > 0 and np.all(s.state != 0):
+            slipped = True
+            break
+        if s.step > 5000:
+            break
+    assert slipped
+    assert worst <= 1e-9
+
+
+def _plane_strain_pair(es, dt=0.1, **extra):
+    """μ_M_first of the 3D block under plane strain and of the 2D block with the d = 3 viscous form,
+    same mesh (the 3D one two elements wide), parameters and fixed steps."""
+    from frictionfem.block.config import validate as validate2d
+    from frictionfem.block.run import simulate as simulate2d
+    common = {"loading": dict(FAST["loading"]), "friction": {"contact": "unilateral"},
+              "solver": {"adaptive": False, "dt_max": dt}}
+    for k, v in extra.items():
+        common.setdefault(k, {}).update(v)
+    c3 = _cfg(geometry={"L": 2.0, "W": 2 * es, "h": 0.2, "plane_strain": True}, mesh={"element_size": es}, **common)
+    raw2 = {k: dict(v) for k, v in common.items()}
+    raw2.update({"geometry": {"L": 2.0, "h": 0.2}, "mesh": {"element_size": es}, "output": {"vtk": False, "plots": False},
+                 "material": {"viscous_form": "deviatoric3d"}})
+    raw2["loading"]["wave_check"] = "off"
+    c2 = validate2d(raw2)
+    return simulate(c3).summary["mu_M_first"], simulate2d(c2).summary["mu_M_first"]
+
+
+def test_plane_strain_limit_equals_the_2d_block():
+    m3, m2 = _plane_strain_pair(0.25)
+    assert np.isfinite(m3) and m3 > 0.15
+    assert m3 == pytest.approx(m2, rel=5e-3)
+
+
+@pytest.mark.slow
+def test_plane_strain_limit_equals_the_2d_block_at_h10():
+    m3, m2 = _plane_strain_pair(0.1, dt=0.02)
+    assert m3 == pytest.approx(m2, rel=5e-3)
+
+
+def test_2d_deviatoric3d_form_has_the_d3_pair_and_the_default_is_unchanged():
+    from frictionfem.block.config import validate as validate2d
+    from frictionfem.block.operators import viscous_lame
+    assert validate2d({}).material.viscous_form == "deviatoric"
+    assert viscous_lame(1.41, 1.41, "deviatoric") == (0.0, 1.41)
+    assert viscous_lame(1.2, 0.9, "deviatoric3d") == pytest.approx((0.9 - 0.8, 1.2))
+    assert viscous_lame(1.2, 0.9, "deviatoric", dim=3) == pytest.approx((0.9 - 0.8, 1.2))
+
+
+# ----------------------------------------------------------------------------- input and command line
+@pytest.mark.parametrize("change, key", [
+    ({"geometry": {"W": 0.0}}, "geometry.W"),
+    ({"geometry": {"W": -1.0}}, "geometry.W"),
+    ({"geometry": {"W": 0.4}, "mesh": {"element_size": 0.25}}, "mesh.element_size"),
+    ({"geometry": {"rod_band": 1.5}}, "geometry.rod_band"),
+    ({"geometry": {"h": 2.0}}, "geometry.h"),
+    ({"geometry": {"depth": 1.0}}, "geometry.depth"),
+    ({"material": {"plane": "stress"}}, "material.plane"),
+    ({"meta": {"model": "block"}}, "meta.model"),
+    ({"friction": {"mu_K": 0.5}}, "friction.mu_K"),
+])
+def test_bad_input_is_refused_naming_the_key(change, key):
+    raw = {"meta": {"model": "block3d"}}
+    for sec, vals in change.items():
+        raw.setdefault(sec, {}).update(vals)
+    with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
+        validate(raw)
+
+
+def test_cli_runs_the_3d_model_and_writes_the_run_folder(tmp_path):
+    from frictionfem.cli import app
+    out = tmp_path / "run"
+    sets = ["--set", "mesh.element_size=0.25", "--set", "geometry.W=1.0", "--set", "geometry.h=0.25", "--set", "loading.n_slip_events=1", "--set", "loading.preload_time=5.0",
+            "--set", "loading.ramp_time=5.0", "--set", "loading.V=1e-4", "--set", "output.vtk_interval=50.0"]
+    r = CliRunner().invoke(app, ["run", str(MODEL), "--out", str(out), "--quiet", *sets])
+    assert r.exit_code == 0, r.output
+    assert "mu_M_first" in r.output
+    s = json.loads((out / "summary.json").read_text())
+    assert s["F_N"] == pytest.approx(0.006 * 1.0 * 1.0)
+    assert s["n_slip_events"] == 1 and 0.1 < s["mu_M_first"] < 0.38
+    assert 0.0 < s["A_c_first"] < 1.0
+    head = (out / "history.csv").read_text().splitlines()[0].split(",")
+    for col in ("t", "U", "F_T", "F_N", "ratio", "A", "A_x_extent", "A_y_extent"):
+        assert col in head
+    assert (out / "fields.pvd").exists() and any((out / "fields").glob("*.vtu"))
+    assert (out / "plots" / "ratio_vs_U.png").exists()
+    import meshio
+    m = meshio.read(next((out / "fields").glob("*.vtu")))
+    assert m.cells[0].type == "hexahedron" and {"displacement", "velocity", "base_stuck"} <= set(m.point_data)
+    # a non-empty folder is refused without --force, before anything runs
+    r = CliRunner().invoke(app, ["run", str(MODEL), "--out", str(out), "--quiet", *sets])
+    assert r.exit_code == 2
+
+
+def test_cli_refuses_a_bad_3d_key_before_running(tmp_path):
+    from frictionfem.cli import app
+    r = CliRunner().invoke(app, ["run", str(MODEL), "--out", str(tmp_path / "x"), "--set", "geometry.W=0"])
+    assert r.exit_code == 2 and "geometry.W" in r.output
+    assert not (tmp_path / "x").exists()
+
+
+def test_keys_doc_of_the_3d_model_is_current():
+    from frictionfem.cli import app
+    r = CliRunner().invoke(app, ["keys", "--model", "block3d"])
+    assert r.exit_code == 0
+    assert r.output == (ROOT / "docs" / "config_keys_block3d.md").read_text()
+
+
+def test_the_reference_model_file_is_valid():
+    from frictionfem.block3d.config import load_config
+    cfg = load_config(MODEL, [])
+    g = cfg.geometry
+    assert (g.L, g.W, g.H, cfg.mesh.element_size, cfg.loading.P_ext) == (1.0, 2.0, 1.0, 0.1, 0.006)
+    assert (cfg.material.nu, cfg.material.eta1, cfg.friction.mu_S, cfg.friction.mu_K) == (0.34, 1.41, 0.38, 0.1)
