@@ -106,7 +106,7 @@ KEYS = {
                       "reference run)"),
         "resolve_fronts": B(False, "implicit: cap the step at dt_front (a quarter of one element's shear-wave "
                             "transit time), ~10x more steps: mu_M converged in the time step at P_ext = 0.006 "
-                            "(H/20, H/40), not at H/20, P_ext = 0.012 (README, 'A step cap in time units')"),
+                            "(H/20, H/40), not at H/20, P_ext = 0.012 (docs/results/speed_accuracy.md, 'A step cap in time units')"),
         "front_steps": F(0.0, "implicit: cap the step at front_steps x dt_front (dt_front: a quarter of one element's "
                          "shear-wave transit time; 0: no cap; resolve_fronts = true is a cap of 1)", 0.0, 64.0),
         "rtol": F(5e-4, "adaptive step tolerance (F_T/F_N may change by rtol·mu_S per step)", 0.0, 1.0,
@@ -144,6 +144,9 @@ KEYS = {
 # ---------------------------------------------------------------------------
 
 
+# the checks below are shared with the 3D block (frictionfem.block3d.config)
+
+
 def _geometry(v: dict[str, Any]) -> list[str]:
     """h (absent: 0.1*H) and rod_band at most H."""
     if "H" not in v:
@@ -174,14 +177,19 @@ def _solver(v: dict[str, Any]) -> list[str]:
     return []
 
 
+def _load(c: dict[str, dict[str, Any]]) -> list[str]:
+    """The top pressure within linear theory: P_ext at most 0.1 E."""
+    E, p = c["material"]["E"], c["loading"]["P_ext"]
+    if p > 0.1 * E:
+        return [out_of_range("loading.P_ext", p, "0 < P_ext <= 0.1*material.E",
+                             f"0.1*material.E = {0.1 * E!r} with material.E = {E!r}; linear theory")]
+    return []
+
+
 def _config(c: dict[str, dict[str, Any]]) -> list[str]:
     """Checks between sections: the load within linear theory, the mesh within the block, the
     front-speed window at least one element."""
-    g, E, problems = c["geometry"], c["material"]["E"], []
-    p = c["loading"]["P_ext"]
-    if p > 0.1 * E:
-        problems.append(out_of_range("loading.P_ext", p, "0 < P_ext <= 0.1*material.E",
-                                     f"0.1*material.E = {0.1 * E!r} with material.E = {E!r}; linear theory"))
+    g, problems = c["geometry"], _load(c)
     es = c["mesh"]["element_size"]
     bound = min(g["H"] / 4.0, g["L"] / 2.0)
     if es > bound:
@@ -211,8 +219,9 @@ class Config(SchemaConfig):
     """
 
 
-SCHEMA = Schema(KEYS, Config, section_checks={"geometry": _geometry, "friction": _friction, "solver": _solver},
-                checks=_config)
+#: the checks within a section (the 3D block's are the same)
+SECTION_CHECKS = {"geometry": _geometry, "friction": _friction, "solver": _solver}
+SCHEMA = Schema(KEYS, Config, section_checks=SECTION_CHECKS, checks=_config)
 
 #: section name -> section dataclass, in file order
 SECTIONS = SCHEMA.classes

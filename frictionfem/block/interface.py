@@ -122,11 +122,27 @@ def _add_row(F, S, j, dv):
 
 
 @njit(cache=True)
-def _solve(V_tr, vz_target, S, v0, state0, law, mu_S, mu_K, v_c, unilateral, tol, max_iter):
-    """Compiled active-set Newton (see :func:`solve_contact_interface`).  Returns
-    (code, V, F, state, iterations) with code 0 = converged, 1 = Newton failed, 2 = the set
-    did not settle in max_iter, 3 = the set is locked in a two-cycle (LOCKED_TWO_CYCLE)."""
-    n = vz_target.size
+def _force_scale(F, zo, n, mu_S):
+    """μ_S max_i |F[zo + i]| (at least μ_S·1e-300): the scale of the residual tolerance, from the
+    normal block of F that starts at ``zo``."""
+    fscale = 0.0
+    for i in range(n):
+        fscale = max(fscale, abs(F[zo + i]))
+    return mu_S * max(fscale, 1e-300)
+
+
+@njit(cache=True)
+def _zero_velocity(F, S, V, j):
+    """Set V[j] = 0 (a stuck component), keeping F = S (V − V_tr)."""
+    if V[j] != 0.0:
+        _add_row(F, S, j, -V[j])
+        V[j] = 0.0
+
+
+@njit(cache=True)
+def _initial_sets(state0, n):
+    """(s, c) from the previous states: s = state0 (0 stuck, ±1 slipping) where in contact, 0 where
+    lifted; c False where lifted (state 2)."""
     s = np.zeros(n, np.int8)
     c = np.ones(n, np.bool_)
     for i in range(n):
@@ -134,6 +150,151 @@ def _solve(V_tr, vz_target, S, v0, state0, law, mu_S, mu_K, v_c, unilateral, tol
             c[i] = False
         else:
             s[i] = state0[i]
+    return s, c
+
+
+@njit(cache=True)
+def _column_of(U, nu, size):
+    """The column of each unknown velocity in the Newton system (−1 for the known ones)."""
+    col_of = -np.ones(size, np.int64)
+    for a in range(nu):
+        col_of[U[a]] = a
+    return col_of
+
+
+@njit(cache=True)
+def _hold_normal(F, S, V, vz_target, zo, i):
+    """Set the normal velocity of node i to its target (it is in contact), keeping F = S (V − V_tr)."""
+    if V[zo + i] != vz_target[i]:
+        _add_row(F, S, zo + i, vz_target[i] - V[zo + i])
+        V[zo + i] = vz_target[i]
+
+
+@njit(cache=True)
+def _free_row(r, J, a, F, S, row, U, nu):
+    """Equation a of the Newton system for a free velocity (a lifted node's): its force vanishes,
+    r[a] = F[row], J[a, :] = S[row, U[:nu]]."""
+    r[a] = F[row]
+    for b in range(nu):
+        J[a, b] = S[row, U[b]]
+
+
+@njit(cache=True)
+def _newton_step(J, r, nr, U, nu, V, F, S, rtol):
+    """True when the residual ``r[:nr]`` is within ``rtol`` (max norm); otherwise one Newton step on the
+    unknown velocities ``V[U[:nu]]``, keeping F = S (V − V_tr), and False."""
+    rmax = 0.0
+    for a in range(nr):
+        rmax = max(rmax, abs(r[a]))
+    if rmax <= rtol:
+        return True
+    dy = np.linalg.solve(J, -r)
+    for b in range(nu):
+        V[U[b]] += dy[b]
+        _add_row(F, S, U[b], dy[b])
+    return False
+
+
+@njit(cache=True)
+def _set_changes(F, V, vz_target, c, zo, n, unilateral, mu_S):
+    """The force scale (:func:`_force_scale`) and the change flags of an outer iteration: (fscale, release,
+    land, over, rev) with release the contact nodes whose normal force turned tensile and land the lifted
+    nodes whose gap would close (both all False unless ``unilateral``); over (stuck nodes over their
+    strength) and rev (slipping nodes that reversed) all False, for the caller to fill."""
+    fscale = _force_scale(F, zo, n, mu_S)
+    release = np.zeros(n, np.bool_)
+    land = np.zeros(n, np.bool_)
+    if unilateral:
+        for i in range(n):
+            release[i] = c[i] and F[zo + i] < 0.0
+            land[i] = (not c[i]) and V[zo + i] < vz_target[i]
+    return fscale, release, land, np.zeros(n, np.bool_), np.zeros(n, np.bool_)
+
+
+@njit(cache=True)
+def _most_violating(release, land, over, rev, viol, F, V, S, vz_target, zo, fscale):
+    """The node whose flagged change answers the largest violation of its law (−1 for none): contact
+    changes by :func:`_contact_violation`, stick/slip changes (``over``, ``rev``) by ``viol``."""
+    best, vbest = -1, -1.0
+    for i in range(release.size):
+        v = -1.0
+        if release[i] or land[i]:
+            v = _contact_violation(i, release[i], F, V, S, vz_target, zo, fscale)
+        elif over[i] or rev[i]:
+            v = viol[i]
+        if v > vbest:
+            best, vbest = i, v
+    return best
+
+
+@njit(cache=True)
+def _lift_or_land(i, release, land, c, s):
+    """Apply a contact change to node i: lift it off (``release``) or bring it back in contact
+    (``land``, its slip state left to the caller).  Returns True when it landed."""
+    if release:
+        c[i] = False
+        s[i] = 0
+        return False
+    if land:
+        c[i] = True
+        return True
+    return False
+
+
+@njit(cache=True)
+def _contact_violation(i, release, F, V, S, vz_target, zo, fscale):
+    """How far node i, flagged to lift off (``release``) or to land, violates its contact law, in
+    units of ``fscale``."""
+    if release:
+        return -F[zo + i] / fscale
+    return (vz_target[i] - V[zo + i]) * abs(S[zo + i, zo + i]) / fscale
+
+
+@njit(cache=True)
+def _track_set(seen, nseen, two_cycle, s, c):
+    """Record the active set (s, c) of one outer iteration by its hash.  Returns (repeated: the set was
+    seen before, the new count of recorded sets, the number of iterations in a row whose set equals the
+    one two iterations back)."""
+    h = np.int64(1469598103934665603)
+    for i in range(s.size):
+        h = (h ^ np.int64(3 * (s[i] + 1) + (1 if c[i] else 0))) * np.int64(1099511628211)
+    repeated = False
+    for k in range(nseen):
+        if seen[k] == h:
+            repeated = True
+    seen[nseen] = h
+    nseen += 1
+    two_cycle = two_cycle + 1 if (nseen >= 3 and seen[nseen - 1] == seen[nseen - 3]) else 0
+    return repeated, nseen, two_cycle
+
+
+@njit(cache=True)
+def _keep_only(best, release, land, over, rev):
+    """Clear every change flag but those of node ``best`` (a cycling set changes one node at a time)."""
+    for i in range(release.size):
+        if i != best:
+            release[i] = False
+            land[i] = False
+            over[i] = False
+            rev[i] = False
+
+
+@njit(cache=True)
+def _node_states(s, c):
+    """The state per node: s (0 stuck, ±1 slipping) where in contact, 2 where lifted."""
+    state = np.empty(s.size, np.int8)
+    for i in range(s.size):
+        state[i] = s[i] if c[i] else 2
+    return state
+
+
+@njit(cache=True)
+def _solve(V_tr, vz_target, S, v0, state0, law, mu_S, mu_K, v_c, unilateral, tol, max_iter):
+    """Compiled active-set Newton (see :func:`solve_contact_interface`).  Returns
+    (code, V, F, state, iterations) with code 0 = converged, 1 = Newton failed, 2 = the set
+    did not settle in max_iter, 3 = the set is locked in a two-cycle (LOCKED_TWO_CYCLE)."""
+    n = vz_target.size
+    s, c = _initial_sets(state0, n)
     V = np.empty(2 * n)
     for i in range(n):
         V[i] = v0[i] if (s[i] != 0 or not c[i]) else 0.0
@@ -161,12 +322,10 @@ def _solve(V_tr, vz_target, S, v0, state0, law, mu_S, mu_K, v_c, unilateral, tol
                 U[nu] = n + i
                 nu += 1
         for i in range(n):
-            if c[i] and s[i] == 0 and V[i] != 0.0:
-                _add_row(F, S, i, -V[i])
-                V[i] = 0.0
-            if c[i] and V[n + i] != vz_target[i]:
-                _add_row(F, S, n + i, vz_target[i] - V[n + i])
-                V[n + i] = vz_target[i]
+            if c[i] and s[i] == 0:
+                _zero_velocity(F, S, V, i)
+            if c[i]:
+                _hold_normal(F, S, V, vz_target, n, i)
         # equations: slip rows (x of slipping nodes), then x and z rows of lifted nodes
         nr = 0
         for i in range(n):
@@ -185,19 +344,13 @@ def _solve(V_tr, vz_target, S, v0, state0, law, mu_S, mu_K, v_c, unilateral, tol
                 isslip[nr] = False
                 nr += 1
         if nu > 0:
-            col_of = -np.ones(2 * n, np.int64)
-            for a in range(nu):
-                col_of[U[a]] = a
+            col_of = _column_of(U, nu, 2 * n)
             converged = False
             for inner in range(40):
                 it += 1
-                fscale = 0.0
-                for i in range(n):
-                    fscale = max(fscale, abs(F[n + i]))
-                fscale = mu_S * max(fscale, 1e-300)
+                fscale = _force_scale(F, n, n, mu_S)
                 r = np.empty(nr)
                 J = np.empty((nr, nu))
-                rmax = 0.0
                 for a in range(nr):
                     i = rows[a]
                     if isslip[a]:
@@ -210,17 +363,10 @@ def _solve(V_tr, vz_target, S, v0, state0, law, mu_S, mu_K, v_c, unilateral, tol
                             J[a, b] = S[i, U[b]] + si * m * S[n + i, U[b]]
                         J[a, col_of[i]] += dm * Fz
                     else:
-                        r[a] = F[i]
-                        for b in range(nu):
-                            J[a, b] = S[i, U[b]]
-                    rmax = max(rmax, abs(r[a]))
-                if rmax <= tol * fscale:
-                    converged = True
+                        _free_row(r, J, a, F, S, i, U, nu)
+                converged = _newton_step(J, r, nr, U, nu, V, F, S, tol * fscale)
+                if converged:
                     break
-                dy = np.linalg.solve(J, -r)
-                for b in range(nu):
-                    V[U[b]] += dy[b]
-                    _add_row(F, S, U[b], dy[b])
                 rev_any = False
                 for a in range(nr):
                     if isslip[a]:
@@ -232,77 +378,34 @@ def _solve(V_tr, vz_target, S, v0, state0, law, mu_S, mu_K, v_c, unilateral, tol
                     break
             if not converged:
                 return 1, V, F, s, it
-        fscale = 0.0
+        fscale, release, land, over, rev = _set_changes(F, V, vz_target, c, n, n, unilateral, mu_S)
         for i in range(n):
-            fscale = max(fscale, abs(F[n + i]))
-        fscale = mu_S * max(fscale, 1e-300)
-        release = np.zeros(n, np.bool_)
-        land = np.zeros(n, np.bool_)
-        over = np.zeros(n, np.bool_)
-        rev = np.zeros(n, np.bool_)
-        changed = False
-        for i in range(n):
-            N = F[n + i]
-            if unilateral:
-                release[i] = c[i] and N < 0.0
-                land[i] = (not c[i]) and V[n + i] < vz_target[i]
-            over[i] = c[i] and s[i] == 0 and abs(F[i]) > mu_S * max(N, 0.0) + tol * fscale
+            over[i] = c[i] and s[i] == 0 and abs(F[i]) > mu_S * max(F[n + i], 0.0) + tol * fscale
             rev[i] = c[i] and s[i] != 0 and s[i] * V[i] <= 0.0
-            if release[i] or land[i] or over[i] or rev[i]:
-                changed = True
-        if not changed:
+        if not (release.any() or land.any() or over.any() or rev.any()):
             F = S @ (V - V_tr)
-            state = np.empty(n, np.int8)
-            for i in range(n):
-                state[i] = s[i] if c[i] else 2
-            return 0, V, F, state, it
-        h = np.int64(1469598103934665603)
-        for i in range(n):
-            h = (h ^ np.int64(3 * (s[i] + 1) + (1 if c[i] else 0))) * np.int64(1099511628211)
-        repeated = False
-        for k in range(nseen):
-            if seen[k] == h:
-                repeated = True
-        seen[nseen] = h
-        nseen += 1
-        two_cycle = two_cycle + 1 if (nseen >= 3 and seen[nseen - 1] == seen[nseen - 3]) else 0
+            return 0, V, F, _node_states(s, c), it
+        repeated, nseen, two_cycle = _track_set(seen, nseen, two_cycle, s, c)
         if two_cycle >= LOCKED_TWO_CYCLE:
             return 3, V, F, s, it
         if repeated:
             # the set is cycling: change only the node that violates its law the most
-            best, vbest = -1, -1.0
+            viol = np.zeros(n)
             for i in range(n):
-                v = -1.0
-                if release[i]:
-                    v = -F[n + i] / fscale
-                elif land[i]:
-                    v = (vz_target[i] - V[n + i]) * abs(S[n + i, n + i]) / fscale
-                elif over[i]:
-                    v = (abs(F[i]) - mu_S * max(F[n + i], 0.0)) / fscale
+                if over[i]:
+                    viol[i] = (abs(F[i]) - mu_S * max(F[n + i], 0.0)) / fscale
                 elif rev[i]:
-                    v = -s[i] * V[i] * abs(S[i, i]) / fscale
-                if v > vbest:
-                    best, vbest = i, v
-            for i in range(n):
-                if i != best:
-                    release[i] = False
-                    land[i] = False
-                    over[i] = False
-                    rev[i] = False
+                    viol[i] = -s[i] * V[i] * abs(S[i, i]) / fscale
+            best = _most_violating(release, land, over, rev, viol, F, V, S, vz_target, n, fscale)
+            _keep_only(best, release, land, over, rev)
         for i in range(n):
-            if release[i]:
-                c[i] = False
-                s[i] = 0
-            elif land[i]:
+            if _lift_or_land(i, release[i], land[i], c, s):
                 # a node lands sliding the way it moves (landing it stuck would impose v = 0
                 # at once, whose tangential impulse can pull it off again: a lift/land cycle)
-                c[i] = True
                 s[i] = 1 if V[i] > 0.0 else (-1 if V[i] < 0.0 else 0)
             if over[i]:
                 s[i] = -1 if F[i] > 0 else 1
-                if V[i] != 0.0:
-                    _add_row(F, S, i, -V[i])
-                    V[i] = 0.0
+                _zero_velocity(F, S, V, i)
             if rev[i]:
                 s[i] = 0
     return 2, V, F, s, it

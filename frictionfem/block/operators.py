@@ -39,23 +39,57 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-from skfem import Basis, BilinearForm, ElementQuad1, ElementVector, FacetBasis, LinearForm, MeshQuad, asm
+from skfem import Basis, BilinearForm, ElementQuad1, ElementVector, FacetBasis, LinearForm, Mesh, MeshQuad, asm
 from skfem.helpers import dot
 from skfem.models.elasticity import linear_elasticity
 
 
 @dataclass
-class BlockOperators:
-    """Everything the steppers need, in global DOF numbering (scikit-fem's interleaved)."""
+class NodalDofs:
+    """The operators and DOF maps every block has, 2D (:class:`BlockOperators`) or 3D
+    (:class:`frictionfem.block3d.operators.Block3DOperators`): d DOFs per mesh node in scikit-fem's
+    interleaved numbering, u_x first and the vertical u_z last."""
 
-    mesh: MeshQuad
+    mesh: Mesh
     basis: Basis
     K: sp.csr_matrix
     C: sp.csr_matrix
     m: np.ndarray            # lumped mass per DOF
     f_top: np.ndarray        # nodal load of a unit top pressure (z-components, negative)
-    base_x: np.ndarray       # x-DOFs of the friction nodes, ordered by x
-    base_z: np.ndarray       # z-DOFs of the same nodes (u_z = 0)
+    base_x: np.ndarray       # tangential DOFs of the friction nodes
+    base_z: np.ndarray       # z-DOFs of the same nodes
+
+    @property
+    def ndof(self) -> int:
+        """Number of degrees of freedom: d (u_x, …, u_z) per mesh node."""
+        return self.K.shape[0]
+
+    @property
+    def x_dofs(self) -> np.ndarray:
+        """Indices of the u_x degrees of freedom, one per mesh node (node order of ``mesh.p``)."""
+        return self.basis.nodal_dofs[0]
+
+    @property
+    def z_dofs(self) -> np.ndarray:
+        """Indices of the u_z degrees of freedom, one per mesh node (node order of ``mesh.p``)."""
+        return self.basis.nodal_dofs[-1]
+
+    @property
+    def points(self) -> np.ndarray:
+        """Node coordinates, shape (n_nodes, d), in units of H."""
+        return self.mesh.p.T
+
+    def nodal(self, vec: np.ndarray) -> np.ndarray:
+        """A DOF vector (ndof,) as one row per mesh node, (n_nodes, d)."""
+        return vec[self.basis.nodal_dofs].T
+
+
+@dataclass
+class BlockOperators(NodalDofs):
+    """Everything the steppers need, in global DOF numbering (scikit-fem's interleaved): the fields of
+    :class:`NodalDofs` (``mesh`` a MeshQuad; ``base_x`` the x-DOFs of the friction nodes, ordered by x;
+    ``base_z`` their z-DOFs, u_z = 0), then the 2D block's own."""
+
     base_xcoord: np.ndarray  # x of the friction nodes
     trib: np.ndarray         # tributary length of each friction node
     rod_x: np.ndarray        # x-DOFs pushed by the rod
@@ -77,26 +111,6 @@ class BlockOperators:
         return float(np.min(dz))
 
     @property
-    def ndof(self) -> int:
-        """Number of degrees of freedom: two (u_x, u_z) per mesh node."""
-        return self.K.shape[0]
-
-    @property
-    def x_dofs(self) -> np.ndarray:
-        """Indices of the u_x degrees of freedom, one per mesh node (node order of ``mesh.p``)."""
-        return self.basis.nodal_dofs[0]
-
-    @property
-    def z_dofs(self) -> np.ndarray:
-        """Indices of the u_z degrees of freedom, one per mesh node (node order of ``mesh.p``)."""
-        return self.basis.nodal_dofs[1]
-
-    @property
-    def points(self) -> np.ndarray:
-        """Node coordinates, shape (n_nodes, 2): (x, z) in units of H."""
-        return self.mesh.p.T
-
-    @property
     def cells(self) -> np.ndarray:
         """Quads as (ncells, 4) node indices, counter-clockwise (as VTK expects)."""
         c = self.mesh.t.T
@@ -104,10 +118,6 @@ class BlockOperators:
         x, z = p[0, c], p[1, c]
         area2 = np.sum(x * np.roll(z, -1, axis=1) - np.roll(x, -1, axis=1) * z, axis=1)
         return np.where((area2 < 0)[:, None], c[:, ::-1], c)
-
-    def nodal(self, vec: np.ndarray) -> np.ndarray:
-        """(ndof,) → (nnodes, 2)."""
-        return vec[self.basis.nodal_dofs].T
 
 
 def elastic_lame(E: float, nu: float, plane: str) -> tuple[float, float]:
@@ -211,6 +221,59 @@ def z_nodes(H: float, element_size: float, z_fine: float = 0.0, growth: float = 
     return z
 
 
+def lumped_mass(basis: Basis, rho: float) -> np.ndarray:
+    """The lumped mass per DOF: the row sums of the consistent ρ-mass of ``basis``.
+
+    Parameters
+    ----------
+    basis : skfem.Basis
+        a vector basis (2D or 3D).
+    rho : float
+        mass density.
+
+    Returns
+    -------
+    numpy.ndarray
+        (ndof,) masses, all positive for the bilinear quad and the trilinear hex.
+    """
+    @BilinearForm
+    def mass(u, v, w):
+        return rho * dot(u, v)
+
+    return np.asarray(asm(mass, basis).sum(axis=1)).ravel()
+
+
+def unit_face_loads(mesh, basis: Basis, vertical: int) -> tuple[np.ndarray, np.ndarray]:
+    """The nodal loads of a unit pressure on the top face and of a unit x-traction on the base.
+
+    Parameters
+    ----------
+    mesh : skfem.Mesh
+        with the boundaries ``"top"`` and ``"bottom"``.
+    basis : skfem.Basis
+        its vector basis.
+    vertical : int
+        the component of the vertical (z) direction: 1 in 2D, 2 in 3D.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        (f_top, trib_all), each (ndof,): f_top the top loads (z-components, negative), trib_all at the
+        base x-DOFs the tributary length (2D) or area (3D) of each base node.
+    """
+    @LinearForm
+    def unit_pressure(v, w):
+        return -v[vertical]
+
+    f_top = asm(unit_pressure, FacetBasis(mesh, basis.elem, facets=mesh.boundaries["top"]))
+
+    @LinearForm
+    def unit_x(v, w):
+        return v[0]
+
+    return f_top, asm(unit_x, FacetBasis(mesh, basis.elem, facets=mesh.boundaries["bottom"]))
+
+
 def build_operators(cfg) -> BlockOperators:
     """Assemble the block's operators from a validated :class:`frictionfem.block.config.Config`."""
     g, mat, msh = cfg.geometry, cfg.material, cfg.mesh
@@ -231,29 +294,8 @@ def build_operators(cfg) -> BlockOperators:
     K = asm(linear_elasticity(lam, mu), basis).tocsr()
     C = asm(linear_elasticity(lam_v, mu_v), basis).tocsr()
 
-    rho = mat.rho
-
-    @BilinearForm
-    def mass(u, v, w):
-        return rho * dot(u, v)
-
-    m = np.asarray(asm(mass, basis).sum(axis=1)).ravel()
-
-    fb_top = FacetBasis(mesh, basis.elem, facets=mesh.boundaries["top"])
-
-    @LinearForm
-    def unit_pressure(v, w):
-        return -v[1]
-
-    f_top = asm(unit_pressure, fb_top)
-
-    fb_bot = FacetBasis(mesh, basis.elem, facets=mesh.boundaries["bottom"])
-
-    @LinearForm
-    def unit_x(v, w):
-        return v[0]
-
-    trib_all = asm(unit_x, fb_bot)
+    m = lumped_mass(basis, mat.rho)
+    f_top, trib_all = unit_face_loads(mesh, basis, vertical=1)
 
     xd, zd = basis.nodal_dofs
     p = mesh.p

@@ -174,69 +174,164 @@ def simulate(config, out=None, force: bool = False, progress: bool = False, pert
     return res
 
 
-def _open_run(cfg, out, force: bool):
-    """(run folder, VTK writer) of a run: both None when ``out`` is None; the writer None without
-    ``output.vtk``.  The folder is started (config.toml written) here."""
+def open_run(cfg, out, force: bool, make_writer):
+    """Start the run folder of a block run (2D or 3D): config.toml written here.
+
+    Parameters
+    ----------
+    cfg : Config
+        the validated configuration (its ``output.vtk`` decides on the writer).
+    out : path or None
+        the run folder; None writes nothing.
+    force : bool
+        write into an existing non-empty folder.
+    make_writer : callable
+        ``make_writer(run_dir)`` → the VTK snapshot writer.
+
+    Returns
+    -------
+    tuple
+        (run folder, VTK writer): both None when ``out`` is None; the writer None without ``output.vtk``.
+    """
     if out is None:
         return None, None
     from ..io import rundir
     run_dir = rundir.start_run(out, cfg.to_toml(), force=force)
-    writer = None
-    if cfg.output.vtk:
+    return run_dir, (make_writer(run_dir) if cfg.output.vtk else None)
+
+
+def _open_run(cfg, out, force: bool):
+    """(run folder, VTK writer) of a 2D run (:func:`open_run` with the zlib or uncompressed PVD writer)."""
+    def writer(run_dir):
         from ..io.vtk import PVDWriter
-        writer = PVDWriter(run_dir, name="fields",
-                           compression=None if cfg.output.vtk_compression == "none" else "zlib")
-    return run_dir, writer
+        return PVDWriter(run_dir, name="fields",
+                         compression=None if cfg.output.vtk_compression == "none" else "zlib")
+    return open_run(cfg, out, force, writer)
 
 
-def _run_steps(stepper, obs, ops, cfg, writer, progress: bool):
-    """Take the stepper's steps, each observed (and written as a VTK snapshot when due), until
-    :func:`_stop_reason` says stop.  Returns (last state, stop reason, seconds observing, seconds writing)."""
-    bar = None
-    if progress:
-        from tqdm import tqdm
-        bar = tqdm(total=cfg.loading.n_slip_events, unit="event", desc="bulk slips", dynamic_ncols=True,
-                   mininterval=0.5)
-    next_snap = 0.0
-    stop_reason = "max_steps"
-    last = None
-    t_obs = 0.0
-    t_out = 0.0
-    # the dense products of a step (base condensation, A⁻¹ restricted to the base) are
-    # small BLAS calls: threads only add synchronisation (measured 2× slower with two)
+def snapshot_due(t: float, next_snap: float, interval: float, new_events) -> tuple[bool, float]:
+    """Whether a VTK snapshot is due at time ``t`` (every ``interval``, and at every event) and the
+    time of the next regular one.
+
+    Parameters
+    ----------
+    t, next_snap, interval : float
+        the step's time, the next regular snapshot time, ``output.vtk_interval``.
+    new_events : list
+        the events the step started or ended (a snapshot is taken at each).
+
+    Returns
+    -------
+    tuple
+        (due, next regular snapshot time).
+    """
+    if not (t >= next_snap or new_events):
+        return False, next_snap
+    if t >= next_snap:
+        next_snap = (math.floor(t / interval) + 1) * interval
+    return True, next_snap
+
+
+def run_steps(stepper, obs, cfg, on_step=None, cycle_start_U=None):
+    """Take a block stepper's steps, each observed and then handed to ``on_step``, until
+    :func:`stop_reason` says stop; BLAS threads are held at ``solver.blas_threads`` meanwhile (the
+    dense products of a step are small BLAS calls: threads only add synchronisation, measured 2×
+    slower with two).
+
+    Parameters
+    ----------
+    stepper : object
+        with ``run()``, a generator of accepted steps.
+    obs : object
+        the observer (``observe(s)``, ``n_events``, ``events``, ``in_event``).
+    cfg : Config
+        the configuration.
+    on_step : callable, optional
+        ``on_step(s)`` after each observed step (snapshots, progress).
+    cycle_start_U : callable, optional
+        passed on to :func:`stop_reason`.
+
+    Returns
+    -------
+    tuple
+        (last state, stop reason, seconds spent observing).
+    """
     from threadpoolctl import threadpool_limits
+    reason, last, t_obs = "max_steps", None, 0.0
     limiter = threadpool_limits(limits=cfg.solver.blas_threads, user_api="blas")
     try:
         for s in stepper.run():
             last = s
             t0 = time.perf_counter()
             obs.observe(s)
-            t1 = time.perf_counter()
-            t_obs += t1 - t0
-            if writer is not None and (s.t >= next_snap or obs.new_events):
-                writer.write(s.t, ops.points, ops.cells, point_data=_snapshot_fields(ops, cfg, s))
-                if s.t >= next_snap:
-                    next_snap = (math.floor(s.t / cfg.output.vtk_interval) + 1) * cfg.output.vtk_interval
-            t_out += time.perf_counter() - t1
-            if bar is not None:
-                if "bulk_end" in obs.new_events:
-                    bar.update(1)
-                if s.step % 25 == 0 or obs.new_events:
-                    bar.set_postfix_str(f"t={s.t:.1f} U={s.U:.3e} F_T/F_N={s.F_T / obs.F_N:.3f} dt={s.dt:.1e}")
-            reason = _stop_reason(obs, s, cfg)
-            if reason is not None:
-                stop_reason = reason
+            t_obs += time.perf_counter() - t0
+            if on_step is not None:
+                on_step(s)
+            why = stop_reason(obs, s, cfg, cycle_start_U)
+            if why is not None:
+                reason = why
                 break
     finally:
         limiter.restore_original_limits()
+    return last, reason, t_obs
+
+
+def _run_steps(stepper, obs, ops, cfg, writer, progress: bool):
+    """Take the stepper's steps (:func:`run_steps`), each observed and written as a VTK snapshot when
+    due.  Returns (last state, stop reason, seconds observing, seconds writing)."""
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=cfg.loading.n_slip_events, unit="event", desc="bulk slips", dynamic_ncols=True,
+                   mininterval=0.5)
+    clock = {"next_snap": 0.0, "t_out": 0.0}
+
+    def on_step(s):
+        t1 = time.perf_counter()
+        if writer is not None:
+            due, clock["next_snap"] = snapshot_due(s.t, clock["next_snap"], cfg.output.vtk_interval, obs.new_events)
+            if due:
+                writer.write(s.t, ops.points, ops.cells, point_data=_snapshot_fields(ops, cfg, s))
+        clock["t_out"] += time.perf_counter() - t1
+        if bar is not None:
+            if "bulk_end" in obs.new_events:
+                bar.update(1)
+            if s.step % 25 == 0 or obs.new_events:
+                bar.set_postfix_str(f"t={s.t:.1f} U={s.U:.3e} F_T/F_N={s.F_T / obs.F_N:.3f} dt={s.dt:.1e}")
+
+    try:
+        last, reason, t_obs = run_steps(stepper, obs, cfg, on_step, _cycle_start_U)
+    finally:
         if bar is not None:
             bar.close()
-    return last, stop_reason, t_obs, t_out
+    return last, reason, t_obs, clock["t_out"]
 
 
-def _stop_reason(obs, s, cfg):
-    """Why the run stops after the state ``s`` ("n_slip_events", "steady_sliding", "U_max",
-    "max_steps"), or None to go on."""
+def _cycle_start_U(obs) -> float:
+    return obs.cycles[-1].start_U
+
+
+def stop_reason(obs, s, cfg, cycle_start_U=None):
+    """Why a block run stops after the state ``s``, or None to go on.
+
+    Parameters
+    ----------
+    obs : object
+        the observer (``n_events``: bulk slips ended; ``events``: those started; ``in_event``).
+    s : StepState
+        the last accepted step.
+    cfg : Config
+        the configuration (``loading.n_slip_events``, ``loading.U_max``, ``solver.max_steps``).
+    cycle_start_U : callable, optional
+        ``cycle_start_U(obs)``: the rod displacement at the start of the current loading cycle; None
+        measures the loading from U = 0.
+
+    Returns
+    -------
+    str or None
+        "n_slip_events" (enough bulk slips ended), "steady_sliding" (the last wanted bulk slip has
+        lasted, in rod travel, as long as the loading that led to it), "U_max", "max_steps", or None.
+    """
     n_target = cfg.loading.n_slip_events
     if obs.n_events >= n_target:
         return "n_slip_events"
@@ -244,7 +339,7 @@ def _stop_reason(obs, s, cfg):
         # the last wanted bulk slip has not re-stuck: once it has lasted as long (in
         # rod travel) as the loading that led to it, call it steady sliding
         ev = obs.events[-1]
-        cyc_U0 = obs.cycles[-1].start_U
+        cyc_U0 = cycle_start_U(obs) if cycle_start_U is not None else 0.0
         if s.U - ev["start_U"] >= max(ev["start_U"] - cyc_U0, 1e-12):
             return "steady_sliding"
     if s.U >= cfg.loading.U_max:
@@ -281,23 +376,51 @@ def _run_summary(obs, stepper, ops, cfg, last, stop_reason: str, wall: float, pe
     return summary
 
 
+def write_history(res: Result, run_dir: Path, title: str):
+    """history.csv and, with ``output.plots``, plots/ratio_vs_U.png (F_T/F_N against U during the
+    push, the peaks μ_M marked): what every block run folder holds.
+
+    Parameters
+    ----------
+    res : Result
+        the run's result (``history`` with U and ratio; ``summary`` with U_at_mu_M and mu_M).
+    run_dir : pathlib.Path
+        the run folder.
+    title : str
+        the plot title.
+
+    Returns
+    -------
+    pathlib.Path or None
+        the plots folder, None without ``output.plots``.
+    """
+    from ..io import rundir
+    cfg = res.config
+    rundir.write_csv_atomic(run_dir / "history.csv", res.history)
+    if not cfg.output.plots:
+        return None
+    from ..io import plots
+    pdir = run_dir / "plots"
+    pdir.mkdir(exist_ok=True)
+    h, sm = res.history, res.summary
+    push = h["U"] > 0
+    plots.plot_ratio_vs_U(pdir / "ratio_vs_U.png", h["U"][push], h["ratio"][push], sm["U_at_mu_M"], sm["mu_M"],
+                          mu_S=cfg.friction.mu_S, mu_K=cfg.friction.mu_K, title=title,
+                          xlabel="rod displacement $U/H$", ylabel="$F_T/F_N$")
+    return pdir
+
+
 def write_run(res: Result, run_dir: Path) -> None:
     """Write history.csv, interface.npz, plots/ and (last, as the completion mark) summary.json."""
     from ..io import rundir
     cfg = res.config
-    rundir.write_csv_atomic(run_dir / "history.csv", res.history)
+    title = f"L={cfg.geometry.L:g}, H={cfg.geometry.H:g}, P_ext={cfg.loading.P_ext:g}"
+    pdir = write_history(res, run_dir, title)
     rundir.save_npz_atomic(run_dir / "interface.npz", **res.interface)
-    if cfg.output.plots:
+    if pdir is not None:
         from ..io import plots
-        pdir = run_dir / "plots"
-        pdir.mkdir(exist_ok=True)
         h, fi, sm = res.history, res.interface, res.summary
         push = h["U"] > 0
-        peaks_U, peaks_r = sm["U_at_mu_M"], sm["mu_M"]
-        title = f"L={cfg.geometry.L:g}, H={cfg.geometry.H:g}, P_ext={cfg.loading.P_ext:g}"
-        plots.plot_ratio_vs_U(pdir / "ratio_vs_U.png", h["U"][push], h["ratio"][push], peaks_U, peaks_r,
-                              mu_S=cfg.friction.mu_S, mu_K=cfg.friction.mu_K, title=title,
-                              xlabel="rod displacement $U/H$", ylabel="$F_T/F_N$")
         pr = [p["ratio"] for p in sm["precursors"]]
         pl = [p["length"] / cfg.geometry.L for p in sm["precursors"]]
         ell_c = [e / cfg.geometry.L for e in sm["ell_c"] if e == e]

@@ -192,12 +192,14 @@ class ImplicitStepper:
         cs = math.sqrt(ops.mu / cfg.material.rho)
         self.dt_front = 0.25 * min(ops.L / ops.nx, ops.min_element_height) / cs
         if s.resolve_fronts:
-            # converged μ_M needs the mesh-scale front dynamics resolved (README, "Accuracy")
+            # converged μ_M needs the mesh-scale front dynamics resolved (docs/results/speed_accuracy.md,
+            # "Accuracy: μ_M of the first slip against the time step")
             self.dt_max = min(self.dt_max, self.dt_front)
             self.dt_min = min(self.dt_min, 0.5 * self.dt_max)
         if s.front_steps > 0.0 and s.front_steps * self.dt_front < self.dt_max:
             # a cap of a few dt_front: on a mesh graded in height, 4 dt_front kept every cycle's μ_M
-            # within 0.3 % of resolve_fronts at the reference point (README, "A mesh graded in height")
+            # within 0.3 % of resolve_fronts at the reference point (docs/results/speed_accuracy.md,
+            # "A mesh graded in height")
             self.dt_max = s.front_steps * self.dt_front
             self.dt_min = min(self.dt_min, 0.5 * self.dt_max)
         # seconds: factorisation and condensation per ladder level, back-substitutions, the

@@ -13,8 +13,8 @@ forces are totals (not per unit depth), so F_N = P_ext·L·W.
 Example
 -------
 >>> cfg = validate({"meta": {"model": "block3d"}, "geometry": {"W": 1.0}})
->>> cfg.geometry.W
-1.0
+>>> cfg.geometry.W, cfg.geometry.plane_strain
+(1.0, False)
 >>> validate(cfg.to_dict()) == cfg
 True
 """
@@ -24,6 +24,7 @@ from __future__ import annotations
 from typing import Any
 
 from ..block.config import KEYS as KEYS_2D
+from ..block.config import SECTION_CHECKS, _load
 from ..schema import B, ConfigError, F, I, S, Schema, SchemaConfig, out_of_range
 
 __all__ = ["ConfigError", "Config", "SCHEMA", "SECTIONS", "DEFAULTS", "MODEL", "schema", "describe", "validate",
@@ -44,8 +45,7 @@ KEYS = {
         "L": F(1.0, "block length (x, the push direction)", 0.0, 1000.0, lo_open=True),
         "W": F(2.0, "block width (y)", 0.0, 1000.0, lo_open=True),
         "H": F(1.0, "block height (z)", 0.0, 1000.0, lo_open=True),
-        "h": F(None, "rod height on the trailing face x=0 (absent: 0.1*H)", 0.0, optional=True,
-               allowed="0 <= h <= geometry.H", default_text="0.1*H"),
+        "h": KEYS_2D["geometry"]["h"],
         "rod_band": F(0.05, "half-width of the band of trailing-face nodes around h pushed by the rod, across the "
                       "whole width (0 = the single nearest row)", 0.0, allowed="0 <= rod_band <= geometry.H"),
         "plane_strain": B(False, "hold u_y = 0 everywhere (the plane-strain limit of the 2D block)"),
@@ -71,43 +71,9 @@ KEYS = {
 }
 
 
-def _geometry(v: dict[str, Any]) -> list[str]:
-    """h (absent: 0.1*H) within the block; the rod band within the block."""
-    if "H" not in v:
-        return []
-    H, problems = v["H"], []
-    if "h" in v:
-        if v["h"] is None:
-            v["h"] = 0.1 * H
-        if v["h"] > H:
-            problems.append(out_of_range("geometry.h", v["h"], "0 <= h <= geometry.H", f"geometry.H = {H!r}"))
-    if "rod_band" in v and v["rod_band"] > H:
-        problems.append(out_of_range("geometry.rod_band", v["rod_band"], "0 <= rod_band <= geometry.H",
-                                     f"geometry.H = {H!r}"))
-    return problems
-
-
-def _friction(v: dict[str, Any]) -> list[str]:
-    if "mu_S" in v and "mu_K" in v and v["mu_K"] > v["mu_S"]:
-        return [out_of_range("friction.mu_K", v["mu_K"], "0 <= mu_K <= friction.mu_S",
-                             f"friction.mu_S = {v['mu_S']!r}")]
-    return []
-
-
-def _solver(v: dict[str, Any]) -> list[str]:
-    if "dt_min" in v and "dt_max" in v and not v["dt_min"] < v["dt_max"]:
-        return [out_of_range("solver.dt_min", v["dt_min"], "0 < dt_min < solver.dt_max",
-                             f"solver.dt_max = {v['dt_max']!r}")]
-    return []
-
-
 def _config(c: dict[str, dict[str, Any]]) -> list[str]:
     """Between sections: the load within linear theory, the mesh within the block."""
-    g, E, problems = c["geometry"], c["material"]["E"], []
-    p = c["loading"]["P_ext"]
-    if p > 0.1 * E:
-        problems.append(out_of_range("loading.P_ext", p, "0 < P_ext <= 0.1*material.E",
-                                     f"0.1*material.E = {0.1 * E!r} with material.E = {E!r}; linear theory"))
+    g, problems = c["geometry"], _load(c)
     es = c["mesh"]["element_size"]
     bound = min(g["H"] / 2.0, g["L"] / 2.0, g["W"] / 2.0)
     if es > bound:
@@ -124,17 +90,11 @@ class Config(SchemaConfig):
     or :func:`load_config`."""
 
 
-SCHEMA = Schema(KEYS, Config, section_checks={"geometry": _geometry, "friction": _friction, "solver": _solver},
-                checks=_config)
+# the checks within geometry, friction and solver are the 2D block's
+SCHEMA = Schema(KEYS, Config, section_checks=SECTION_CHECKS, checks=_config)
 
-#: section name -> section dataclass, in file order
-SECTIONS = SCHEMA.classes
-#: read-only nested defaults ``{section: {key: default}}``
-DEFAULTS = SCHEMA.defaults
-
-validate = SCHEMA.validate
-load_config = SCHEMA.load_config
-apply_overrides = SCHEMA.apply_overrides
-parse_override = SCHEMA.parse_override
-describe = SCHEMA.describe
-schema = SCHEMA.schema
+#: section name -> section dataclass, in file order; read-only nested defaults ``{section: {key: default}}``
+SECTIONS, DEFAULTS = SCHEMA.classes, SCHEMA.defaults
+validate, load_config, apply_overrides, parse_override, describe, schema = (
+    SCHEMA.validate, SCHEMA.load_config, SCHEMA.apply_overrides, SCHEMA.parse_override, SCHEMA.describe,
+    SCHEMA.schema)

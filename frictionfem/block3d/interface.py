@@ -24,7 +24,11 @@ import numpy as np
 from numba import njit
 
 from .. import friction
-from ..block.interface import LOCKED_TWO_CYCLE, ContactSolution, raise_for_code
+# the active-set bookkeeping shared with the 2D solve (compiled helpers of frictionfem.block.interface)
+from ..block.interface import (LOCKED_TWO_CYCLE, ContactSolution, _column_of, _force_scale, _free_row,
+                               _hold_normal, _initial_sets, _keep_only, _lift_or_land, _most_violating,
+                               _newton_step, _node_states, _set_changes, _track_set, _zero_velocity,
+                               raise_for_code)
 from ..numba_cache import drop_stale_cache
 
 drop_stale_cache(__file__, friction.__file__)
@@ -91,14 +95,6 @@ def solve_vector_interface(V_tr, vz_target, S, v0, state0, law, mu_S, mu_K, v_c,
 
 
 @njit(cache=True)
-def _add_col(F, S, j, dv):
-    """F += dv · S[j, :] (S symmetric)."""
-    Sj = S[j]
-    for q in range(F.size):
-        F[q] += dv * Sj[q]
-
-
-@njit(cache=True)
 def _tnorm(X, i, n, d):
     """|(X[i], X[n+i], …)|: the tangential magnitude of node i."""
     s = 0.0
@@ -113,13 +109,8 @@ def _solve_vec(V_tr, vz_target, S, v0, state0, d, law, mu_S, mu_K, v_c, unilater
     (code, V, F, state, iterations), code as :func:`frictionfem.block.interface.raise_for_code`."""
     n = vz_target.size
     zo = d * n                       # offset of the normal block
-    s = np.zeros(n, np.int8)         # 0 stuck, 1 slipping (in contact)
-    c = np.ones(n, np.bool_)
-    for i in range(n):
-        if state0[i] == 2:
-            c[i] = False
-        elif state0[i] != 0:
-            s[i] = 1
+    s, c = _initial_sets(state0, n)
+    s = np.abs(s)                    # 0 stuck, 1 slipping (in contact)
     # reference slip direction of each slipping node (unit), for reversal detection
     e = np.zeros(d * n)
     V = np.empty((d + 1) * n)
@@ -149,13 +140,9 @@ def _solve_vec(V_tr, vz_target, S, v0, state0, d, law, mu_S, mu_K, v_c, unilater
         for i in range(n):
             if c[i] and s[i] == 0:
                 for k in range(d):
-                    j = k * n + i
-                    if V[j] != 0.0:
-                        _add_col(F, S, j, -V[j])
-                        V[j] = 0.0
-            if c[i] and V[zo + i] != vz_target[i]:
-                _add_col(F, S, zo + i, vz_target[i] - V[zo + i])
-                V[zo + i] = vz_target[i]
+                    _zero_velocity(F, S, V, k * n + i)
+            if c[i]:
+                _hold_normal(F, S, V, vz_target, zo, i)
         # unknowns (= equation rows): tangential of slipping and lifted nodes, normal of lifted
         nu = 0
         for i in range(n):
@@ -174,19 +161,13 @@ def _solve_vec(V_tr, vz_target, S, v0, state0, d, law, mu_S, mu_K, v_c, unilater
                 rowcomp[nu] = d
                 nu += 1
         if nu > 0:
-            col_of = -np.ones((d + 1) * n, np.int64)
-            for a in range(nu):
-                col_of[U[a]] = a
+            col_of = _column_of(U, nu, (d + 1) * n)
             converged = False
             for inner in range(40):
                 it += 1
-                fscale = 0.0
-                for i in range(n):
-                    fscale = max(fscale, abs(F[zo + i]))
-                fscale = mu_S * max(fscale, 1e-300)
+                fscale = _force_scale(F, zo, n, mu_S)
                 r = np.empty(nu)
                 J = np.zeros((nu, nu))
-                rmax = 0.0
                 for a in range(nu):
                     i = rownode[a]
                     k = rowcomp[a]
@@ -212,17 +193,10 @@ def _solve_vec(V_tr, vz_target, S, v0, state0, d, law, mu_S, mu_K, v_c, unilater
                                 g += m * ((1.0 if q == k else 0.0) - ek * eq) / (1e-12 * v_c)
                             J[a, col_of[jq]] += g * Fz
                     else:
-                        r[a] = F[row]
-                        for b in range(nu):
-                            J[a, b] = S[row, U[b]]
-                    rmax = max(rmax, abs(r[a]))
-                if rmax <= tol * fscale:
-                    converged = True
+                        _free_row(r, J, a, F, S, row, U, nu)
+                converged = _newton_step(J, r, nu, U, nu, V, F, S, tol * fscale)
+                if converged:
                     break
-                dy = np.linalg.solve(J, -r)
-                for b in range(nu):
-                    V[U[b]] += dy[b]
-                    _add_col(F, S, U[b], dy[b])
                 rev_any = False
                 for i in range(n):
                     if c[i] and s[i] != 0:
@@ -241,75 +215,34 @@ def _solve_vec(V_tr, vz_target, S, v0, state0, d, law, mu_S, mu_K, v_c, unilater
             if not converged:
                 state = np.empty(n, np.int8)
                 return 1, V, F, state, it
-        fscale = 0.0
+        fscale, release, land, over, rev = _set_changes(F, V, vz_target, c, zo, n, unilateral, mu_S)
         for i in range(n):
-            fscale = max(fscale, abs(F[zo + i]))
-        fscale = mu_S * max(fscale, 1e-300)
-        release = np.zeros(n, np.bool_)
-        land = np.zeros(n, np.bool_)
-        over = np.zeros(n, np.bool_)
-        rev = np.zeros(n, np.bool_)
-        changed = False
-        for i in range(n):
-            N = F[zo + i]
-            if unilateral:
-                release[i] = c[i] and N < 0.0
-                land[i] = (not c[i]) and V[zo + i] < vz_target[i]
-            over[i] = c[i] and s[i] == 0 and _tnorm(F, i, n, d) > mu_S * max(N, 0.0) + tol * fscale
+            over[i] = c[i] and s[i] == 0 and _tnorm(F, i, n, d) > mu_S * max(F[zo + i], 0.0) + tol * fscale
             if c[i] and s[i] != 0:
                 dot = 0.0
                 for k in range(d):
                     dot += V[k * n + i] * e[k * n + i]
                 rev[i] = dot <= 0.0
-            if release[i] or land[i] or over[i] or rev[i]:
-                changed = True
-        if not changed:
+        if not (release.any() or land.any() or over.any() or rev.any()):
             F = S @ (V - V_tr)
-            state = np.empty(n, np.int8)
-            for i in range(n):
-                state[i] = s[i] if c[i] else 2
-            return 0, V, F, state, it
-        h = np.int64(1469598103934665603)
-        for i in range(n):
-            h = (h ^ np.int64(3 * (s[i] + 1) + (1 if c[i] else 0))) * np.int64(1099511628211)
-        repeated = False
-        for q in range(nseen):
-            if seen[q] == h:
-                repeated = True
-        seen[nseen] = h
-        nseen += 1
-        two_cycle = two_cycle + 1 if (nseen >= 3 and seen[nseen - 1] == seen[nseen - 3]) else 0
+            return 0, V, F, _node_states(s, c), it
+        repeated, nseen, two_cycle = _track_set(seen, nseen, two_cycle, s, c)
         if two_cycle >= LOCKED_TWO_CYCLE:
             state = np.empty(n, np.int8)
             return 3, V, F, state, it
         if repeated:
             # the set is cycling: change only the node that violates its law the most
-            best, vbest = -1, -1.0
+            viol = np.zeros(n)
             for i in range(n):
-                val = -1.0
-                if release[i]:
-                    val = -F[zo + i] / fscale
-                elif land[i]:
-                    val = (vz_target[i] - V[zo + i]) * abs(S[zo + i, zo + i]) / fscale
-                elif over[i]:
-                    val = (_tnorm(F, i, n, d) - mu_S * max(F[zo + i], 0.0)) / fscale
+                if over[i]:
+                    viol[i] = (_tnorm(F, i, n, d) - mu_S * max(F[zo + i], 0.0)) / fscale
                 elif rev[i]:
-                    val = _tnorm(V, i, n, d) * abs(S[i, i]) / fscale
-                if val > vbest:
-                    best, vbest = i, val
-            for i in range(n):
-                if i != best:
-                    release[i] = False
-                    land[i] = False
-                    over[i] = False
-                    rev[i] = False
+                    viol[i] = _tnorm(V, i, n, d) * abs(S[i, i]) / fscale
+            best = _most_violating(release, land, over, rev, viol, F, V, S, vz_target, zo, fscale)
+            _keep_only(best, release, land, over, rev)
         for i in range(n):
-            if release[i]:
-                c[i] = False
-                s[i] = 0
-            elif land[i]:
+            if _lift_or_land(i, release[i], land[i], c, s):
                 # lands sliding the way it moves (see the 2D solve)
-                c[i] = True
                 w = _tnorm(V, i, n, d)
                 if w > 0.0:
                     s[i] = 1
@@ -324,9 +257,7 @@ def _solve_vec(V_tr, vz_target, S, v0, state0, d, law, mu_S, mu_K, v_c, unilater
                 for k in range(d):
                     j = k * n + i
                     e[j] = -F[j] / ft
-                    if V[j] != 0.0:
-                        _add_col(F, S, j, -V[j])
-                        V[j] = 0.0
+                    _zero_velocity(F, S, V, j)
             if rev[i]:
                 s[i] = 0
     state = np.empty(n, np.int8)

@@ -34,28 +34,23 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-from skfem import Basis, BilinearForm, ElementHex1, ElementVector, FacetBasis, LinearForm, MeshHex, asm
-from skfem.helpers import dot
+# Mesh: the annotation of the fields shared with the 2D operators (the dataclass signature resolves it here)
+from skfem import Basis, ElementHex1, ElementVector, Mesh, MeshHex, asm  # noqa: F401
 from skfem.models.elasticity import linear_elasticity
 
-from ..block.operators import elastic_lame, mesh_divisions, viscous_lame
+from ..block.operators import NodalDofs, elastic_lame, lumped_mass, mesh_divisions, unit_face_loads, viscous_lame
 
 __all__ = ["Block3DOperators", "build_operators", "mesh_divisions_3d", "cell_stress", "SparseFactor",
            "factorise_sparse"]
 
 
 @dataclass
-class Block3DOperators:
-    """Everything the 3D stepper needs, in scikit-fem's interleaved global DOF numbering."""
+class Block3DOperators(NodalDofs):
+    """Everything the 3D stepper needs, in scikit-fem's interleaved global DOF numbering: the fields and
+    DOF maps (``ndof``, ``x_dofs``, ``z_dofs``, ``points``, ``nodal``) of
+    :class:`frictionfem.block.operators.NodalDofs` (``mesh`` a MeshHex; ``base_x`` the tangential DOFs
+    of the friction nodes, ``[x-DOFs; y-DOFs]``, x only under plane strain), then the 3D block's own."""
 
-    mesh: MeshHex
-    basis: Basis
-    K: sp.csr_matrix
-    C: sp.csr_matrix
-    m: np.ndarray              # lumped mass per DOF
-    f_top: np.ndarray          # nodal load of a unit top pressure (z-components, negative)
-    base_x: np.ndarray         # tangential DOFs of the friction nodes, [x-DOFs; y-DOFs] (x only in plane strain)
-    base_z: np.ndarray         # z-DOFs of the friction nodes
     base_nodes: np.ndarray     # mesh node index of each friction node
     base_xy: np.ndarray        # (n, 2) coordinates (x, y) of the friction nodes
     trib: np.ndarray           # tributary area of each friction node
@@ -74,11 +69,6 @@ class Block3DOperators:
     mu_v: float
 
     @property
-    def ndof(self) -> int:
-        """Number of degrees of freedom: three (u_x, u_y, u_z) per mesh node."""
-        return self.K.shape[0]
-
-    @property
     def n_base_nodes(self) -> int:
         """Number of friction nodes on the base."""
         return int(self.base_z.size)
@@ -89,24 +79,9 @@ class Block3DOperators:
         return min(self.L / self.nx, self.W / self.ny, self.H / self.nz)
 
     @property
-    def x_dofs(self) -> np.ndarray:
-        """Indices of the u_x degrees of freedom, one per mesh node."""
-        return self.basis.nodal_dofs[0]
-
-    @property
     def y_dofs(self) -> np.ndarray:
         """Indices of the u_y degrees of freedom, one per mesh node."""
         return self.basis.nodal_dofs[1]
-
-    @property
-    def z_dofs(self) -> np.ndarray:
-        """Indices of the u_z degrees of freedom, one per mesh node."""
-        return self.basis.nodal_dofs[2]
-
-    @property
-    def points(self) -> np.ndarray:
-        """Node coordinates, shape (n_nodes, 3), in units of H."""
-        return self.mesh.p.T
 
     @property
     def cells(self) -> np.ndarray:
@@ -124,10 +99,6 @@ class Block3DOperators:
             out[c] = [order[(0, 0, 0)], order[(1, 0, 0)], order[(1, 1, 0)], order[(0, 1, 0)],
                       order[(0, 0, 1)], order[(1, 0, 1)], order[(1, 1, 1)], order[(0, 1, 1)]]
         return out
-
-    def nodal(self, vec: np.ndarray) -> np.ndarray:
-        """(ndof,) → (nnodes, 3)."""
-        return vec[self.basis.nodal_dofs].T
 
 
 def mesh_divisions_3d(L: float, W: float, H: float, element_size: float) -> tuple[int, int, int]:
@@ -178,25 +149,8 @@ def build_operators(cfg) -> Block3DOperators:
     lam_v, mu_v = viscous_lame(mat.eta1, mat.eta2, mat.viscous_form, dim=3)
     K = asm(linear_elasticity(lam, mu), basis).tocsr()
     C = asm(linear_elasticity(lam_v, mu_v), basis).tocsr()
-    rho = mat.rho
-
-    @BilinearForm
-    def mass(u, v, w):
-        return rho * dot(u, v)
-
-    m = np.asarray(asm(mass, basis).sum(axis=1)).ravel()
-
-    @LinearForm
-    def unit_pressure(v, w):
-        return -v[2]
-
-    f_top = asm(unit_pressure, FacetBasis(mesh, basis.elem, facets=mesh.boundaries["top"]))
-
-    @LinearForm
-    def unit_x(v, w):
-        return v[0]
-
-    trib_all = asm(unit_x, FacetBasis(mesh, basis.elem, facets=mesh.boundaries["bottom"]))
+    m = lumped_mass(basis, mat.rho)
+    f_top, trib_all = unit_face_loads(mesh, basis, vertical=2)
 
     xd, yd, zd = basis.nodal_dofs
     p = mesh.p

@@ -42,6 +42,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..block.run import open_run, run_steps, snapshot_due, write_history
 from ..result import Result
 from .operators import build_operators
 from .steppers import ImplicitStepper3D, Loading
@@ -162,22 +163,6 @@ class Observer3D:
                 "n_slip_events": self.n_events, "events": self.events, "n_steps": self.n_steps}
 
 
-def _stop_reason(obs: Observer3D, s, cfg):
-    """Why the run stops after ``s`` ("n_slip_events", "steady_sliding", "U_max", "max_steps"), or None."""
-    n_target = cfg.loading.n_slip_events
-    if obs.n_events >= n_target:
-        return "n_slip_events"
-    if len(obs.events) >= n_target and obs.in_event:
-        ev = obs.events[-1]
-        if s.U - ev["start_U"] >= max(ev["start_U"], 1e-12):
-            return "steady_sliding"
-    if s.U >= cfg.loading.U_max:
-        return "U_max"
-    if s.step >= cfg.solver.max_steps:
-        return "max_steps"
-    return None
-
-
 def write_hex_vtu(path, points, cells, point_data=None, compression="zlib") -> Path:
     """Atomically write a hexahedral mesh (VTK_HEXAHEDRON, VTK's node order) with point data to ``.vtu``.
 
@@ -290,20 +275,13 @@ def simulate(config, out=None, force: bool = False, progress: bool = False) -> R
 
     Raises
     ------
-    frictionfem.io.rundir.RunDirExists
-        when ``out`` exists, is not empty and ``force`` is false.
-    frictionfem.block.interface.TensileContact
-        with ``friction.contact = "bilateral"``, when the base pressure turns tensile.
-    frictionfem.block.interface.InterfaceNotConverged
-        when the base solve fails at the smallest step size.
+    frictionfem.io.rundir.RunDirExists, frictionfem.block.interface.TensileContact, frictionfem.block.interface.InterfaceNotConverged
+        as :func:`frictionfem.block.run.simulate` does: for a non-empty ``out`` without ``force``, a
+        tensile base pressure under ``friction.contact = "bilateral"``, a base solve that fails at the
+        smallest step.
     """
     cfg = config
-    run_dir = writer = None
-    if out is not None:
-        from ..io import rundir
-        run_dir = rundir.start_run(out, cfg.to_toml(), force=force)
-        if cfg.output.vtk:
-            writer = HexPVDWriter(run_dir)
+    run_dir, writer = open_run(cfg, out, force, HexPVDWriter)
     wall0 = time.perf_counter()
     ops = build_operators(cfg)
     t_assembly = time.perf_counter() - wall0
@@ -311,31 +289,22 @@ def simulate(config, out=None, force: bool = False, progress: bool = False) -> R
     stepper = ImplicitStepper3D(ops, cfg, ld)
     obs = Observer3D(ops, cfg, ld.t_push)
     cells = ops.cells if writer is not None else None
-    next_snap = 0.0
-    stop_reason = "max_steps"
-    last = None
-    t_first = math.nan
-    from threadpoolctl import threadpool_limits
-    limiter = threadpool_limits(limits=cfg.solver.blas_threads, user_api="blas")
-    try:
-        for s in stepper.run():
-            last = s
-            obs.observe(s)
-            if "bulk_start" in obs.new_events and not math.isfinite(t_first):
-                t_first = time.perf_counter() - wall0
-            if writer is not None and (s.t >= next_snap or obs.new_events):
+    clock = {"next_snap": 0.0, "t_first": math.nan}
+
+    def on_step(s):
+        if "bulk_start" in obs.new_events and not math.isfinite(clock["t_first"]):
+            clock["t_first"] = time.perf_counter() - wall0
+        if writer is not None:
+            due, clock["next_snap"] = snapshot_due(s.t, clock["next_snap"], cfg.output.vtk_interval, obs.new_events)
+            if due:
                 writer.write(s.t, ops.points, cells, _fields(ops, s))
-                if s.t >= next_snap:
-                    next_snap = (math.floor(s.t / cfg.output.vtk_interval) + 1) * cfg.output.vtk_interval
-            if progress and (obs.new_events or s.step % 500 == 0):
-                print(f"step {s.step}: t = {s.t:.2f}, U = {s.U:.3e}, F_T/F_N = {s.F_T / obs.F_N:.4f}, "
-                      f"dt = {s.dt:.2e} {' '.join(obs.new_events)}", flush=True)
-            reason = _stop_reason(obs, s, cfg)
-            if reason is not None:
-                stop_reason = reason
-                break
-    finally:
-        limiter.restore_original_limits()
+        if progress and (obs.new_events or s.step % 500 == 0):
+            print(f"step {s.step}: t = {s.t:.2f}, U = {s.U:.3e}, F_T/F_N = {s.F_T / obs.F_N:.4f}, "
+                  f"dt = {s.dt:.2e} {' '.join(obs.new_events)}", flush=True)
+
+    # the steady-sliding rule measures the loading from U = 0 (this observer keeps no cycle starts)
+    last, stop_reason, _ = run_steps(stepper, obs, cfg, on_step)
+    t_first = clock["t_first"]
     summary = obs.summary()
     summary.update({
         "wall_time_s": time.perf_counter() - wall0, "t_first_bulk_s": t_first, "stop_reason": stop_reason,
@@ -354,19 +323,8 @@ def simulate(config, out=None, force: bool = False, progress: bool = False) -> R
 
 
 def _write_run(res: Result, run_dir: Path) -> None:
-    """history.csv, plots/ratio_vs_U.png and, last, summary.json."""
+    """history.csv, plots/ratio_vs_U.png (:func:`frictionfem.block.run.write_history`) and, last, summary.json."""
     from ..io import rundir
-    cfg = res.config
-    rundir.write_csv_atomic(run_dir / "history.csv", res.history)
-    if cfg.output.plots:
-        from ..io import plots
-        pdir = run_dir / "plots"
-        pdir.mkdir(exist_ok=True)
-        h, sm = res.history, res.summary
-        push = h["U"] > 0
-        g = cfg.geometry
-        plots.plot_ratio_vs_U(pdir / "ratio_vs_U.png", h["U"][push], h["ratio"][push], sm["U_at_mu_M"], sm["mu_M"],
-                              mu_S=cfg.friction.mu_S, mu_K=cfg.friction.mu_K,
-                              title=f"3D: L={g.L:g}, W={g.W:g}, H={g.H:g}, P_ext={cfg.loading.P_ext:g}",
-                              xlabel="rod displacement $U/H$", ylabel="$F_T/F_N$")
+    g = res.config.geometry
+    write_history(res, run_dir, f"3D: L={g.L:g}, W={g.W:g}, H={g.H:g}, P_ext={res.config.loading.P_ext:g}")
     rundir.finish_run(run_dir, res.summary)
