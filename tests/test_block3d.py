@@ -167,6 +167,16 @@ def test_equal_static_and_kinetic_friction_give_mu_M_equal_mu_K():
     assert abs(h["ratio"][-1] - mu) <= 5e-3 * mu
 
 
+def test_a_bulk_slip_that_slides_on_to_steady_sliding_is_counted():
+    """A short block at low pressure slides through its first bulk slip into steady sliding: the slip
+    is counted as started (not ended), as in 2D, and its μ_M lies between μ_K and μ_S."""
+    cfg = _cfg(geometry={"L": 0.5, "W": 0.5}, mesh={"element_size": 0.1},
+               loading={"P_ext": 1e-3, "V": 2.83e-5, "ramp_time": 40.0})
+    s = simulate(cfg).summary
+    assert s["n_slip_events"] == 1 and s["n_slip_events_ended"] == 0
+    assert 0.1 < s["mu_M_first"] < 0.38
+
+
 def test_symmetry_about_the_mid_width():
     """The block and its loading are symmetric about y = W/2: so is the solution, to round-off
     (u_x, u_z even, u_y odd), up to and through the first bulk slip."""

@@ -150,7 +150,8 @@ class Observer3D:
 
     def summary(self) -> dict:
         """μ_M per cycle (cycles whose bulk slip started), μ_M_first, F_N, A_c per bulk slip and A_c_first,
-        the bulk slips, the number of accepted steps."""
+        the bulk slips (``n_slip_events`` started, ``n_slip_events_ended`` ended, as in 2D), the number of
+        accepted steps."""
         for e in self.events:
             e["mu_M"], e["U_at_mu_M"] = self.peak[e["cycle"]], self.peak_U[e["cycle"]]
         mu_M = [e["mu_M"] for e in self.events]
@@ -160,7 +161,8 @@ class Observer3D:
                 "A_c": A_c, "A_c_first": A_c[0] if A_c else math.nan,
                 "A_c_quasi_static": [e["A_c_quasi_static"] for e in self.events],
                 "A_c_over_A": [a / (self.cfg.geometry.L * self.cfg.geometry.W) for a in A_c],
-                "n_slip_events": self.n_events, "events": self.events, "n_steps": self.n_steps}
+                "n_slip_events": len(self.events), "n_slip_events_ended": self.n_events, "events": self.events,
+                "n_steps": self.n_steps}
 
 
 def write_hex_vtu(path, points, cells, point_data=None, compression="zlib") -> Path:
