@@ -47,7 +47,7 @@ from ..result import Result
 from .operators import build_operators
 from .steppers import ImplicitStepper3D, Loading
 
-__all__ = ["Observer3D", "simulate", "write_hex_vtu", "HexPVDWriter", "HISTORY_COLUMNS"]
+__all__ = ["Observer3D", "simulate", "HISTORY_COLUMNS"]
 
 #: a slipping node counts as unstuck above this fraction of the rod speed loading.V
 SLIP_THRESHOLD = 0.1
@@ -165,83 +165,10 @@ class Observer3D:
                 "n_steps": self.n_steps}
 
 
-def write_hex_vtu(path, points, cells, point_data=None, compression="zlib") -> Path:
-    """Atomically write a hexahedral mesh (VTK_HEXAHEDRON, VTK's node order) with point data to ``.vtu``.
-
-    Parameters
-    ----------
-    path : str or os.PathLike
-        destination file (its directory must exist).
-    points : numpy.ndarray
-        (N, 3) node coordinates.
-    cells : numpy.ndarray
-        (M, 8) node indices.
-    point_data : mapping, optional
-        per-node arrays, (N,) or (N, k).
-    compression : {"zlib", None}
-        compression of the binary data.
-
-    Returns
-    -------
-    pathlib.Path
-        ``path``.
-    """
-    import meshio
-    from ..io.rundir import atomic_path
-    from ..io.vtk import prepare_array
-    pts = np.ascontiguousarray(points, dtype=np.float64)
-    pdata = {str(k): prepare_array(v, len(pts), str(k)) for k, v in (point_data or {}).items()}
-    mesh = meshio.Mesh(pts, [("hexahedron", np.asarray(cells, dtype=np.int64))], point_data=pdata)
-    with atomic_path(path) as tmp:
-        meshio.write(tmp, mesh, file_format="vtu", binary=True, compression=compression)
-    return Path(path)
-
-
-class HexPVDWriter:
-    """A time series of hexahedral snapshots and its ParaView collection (``<name>.pvd``), in the layout of
-    :class:`frictionfem.io.vtk.PVDWriter`.
-
-    Parameters
-    ----------
-    run_dir : path
-        run folder; snapshots go to ``run_dir/<name>/<name>_<index:05d>.vtu``.
-    name : str
-        base name of the collection.
-    """
-
-    def __init__(self, run_dir, name: str = "fields"):
-        self.run_dir = Path(run_dir)
-        self.name = name
-        self.data_dir = self.run_dir / name
-        self.data_dir.mkdir(parents=True, exist_ok=True)
-        self.pvd_path = self.run_dir / f"{name}.pvd"
-        self.entries: list[tuple[float, str]] = []
-
-    def write(self, t: float, points, cells, point_data=None) -> Path:
-        """Write one snapshot at time ``t`` (strictly after the previous one: repeats are skipped) and
-        rewrite the collection.
-
-        Parameters
-        ----------
-        t : float
-            snapshot time.
-        points, cells, point_data
-            as for :func:`write_hex_vtu`.
-
-        Returns
-        -------
-        pathlib.Path
-            the ``.vtu`` written (or the previous one for a repeated time).
-        """
-        from ..io.rundir import write_text_atomic
-        from ..io.vtk import pvd_text
-        if self.entries and t <= self.entries[-1][0]:
-            return self.data_dir / Path(self.entries[-1][1]).name
-        fname = f"{self.name}_{len(self.entries):05d}.vtu"
-        out = write_hex_vtu(self.data_dir / fname, points, cells, point_data)
-        self.entries.append((float(t), f"{self.name}/{fname}"))
-        write_text_atomic(self.pvd_path, pvd_text(self.entries))
-        return out
+def _writer(run_dir):
+    """The run's VTK series: the package's writer, with hexahedra; a snapshot at a repeated time is skipped."""
+    from ..io.vtk import PVDWriter
+    return PVDWriter(run_dir, name="fields", on_repeat="skip")
 
 
 def _fields(ops, s) -> dict:
@@ -283,7 +210,7 @@ def simulate(config, out=None, force: bool = False, progress: bool = False) -> R
         smallest step.
     """
     cfg = config
-    run_dir, writer = open_run(cfg, out, force, HexPVDWriter)
+    run_dir, writer = open_run(cfg, out, force, _writer)
     wall0 = time.perf_counter()
     ops = build_operators(cfg)
     t_assembly = time.perf_counter() - wall0

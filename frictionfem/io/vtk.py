@@ -1,7 +1,7 @@
-"""VTK output of quad-mesh fields for ParaView.
+"""VTK output of quad- and hexahedron-mesh fields for ParaView.
 
 :func:`write_vtu` writes one unstructured-grid file (``.vtu``) of a Q1 quad
-mesh with point and cell data; :class:`PVDWriter` writes a time series of
+(2D block) or trilinear hexahedron (3D block) mesh with point and cell data; :class:`PVDWriter` writes a time series of
 them plus a ParaView collection file (``.pvd``) that lists the snapshots with
 their times::
 
@@ -20,7 +20,8 @@ Conventions
 * points are ``(N, 2)`` (x, z) or ``(N, 3)``; 2-D points get a zero third
   coordinate.
 * cells are ``(M, 4)`` node indices of quadrilaterals (``VTK_QUAD``) in
-  counter-clockwise order.
+  counter-clockwise order, or ``(M, 8)`` node indices of hexahedra
+  (``VTK_HEXAHEDRON``, VTK's node order).
 * 2-component vectors (``(N, 2)`` or ``(M, 2)``) are padded with a zero
   third component so that ParaView's *Warp By Vector* and glyph filters
   accept them; ``(N, 1)`` arrays become scalars; other widths are kept.
@@ -78,10 +79,14 @@ def prepare_points(points: Any) -> np.ndarray:
     return np.ascontiguousarray(p)
 
 
+#: meshio's cell type for each number of nodes per cell
+CELL_TYPES = {4: "quad", 8: "hexahedron"}
+
+
 def _prepare_cells(cells: Any, n_points: int) -> np.ndarray:
     c = np.asarray(cells)
-    if c.ndim != 2 or c.shape[1] != 4:
-        raise ValueError(f"cells must have shape (M, 4) (quads), got {c.shape}")
+    if c.ndim != 2 or c.shape[1] not in CELL_TYPES:
+        raise ValueError(f"cells must have shape (M, 4) (quads) or (M, 8) (hexahedra), got {c.shape}")
     if c.size and c.dtype.kind not in "iu":
         if not np.all(np.asarray(c) == np.round(c)):
             raise ValueError("cells must hold integer node indices")
@@ -173,7 +178,7 @@ def write_vtu(
     check_orientation: bool = True,
     compression: str | None = "zlib",
 ) -> Path:
-    """Atomically write a quad mesh with data to a VTK ``.vtu`` file.
+    """Atomically write a quad or hexahedron mesh with data to a VTK ``.vtu`` file.
 
     Parameters
     ----------
@@ -182,8 +187,8 @@ def write_vtu(
         VTU XML, whatever the suffix.
     points : array-like, shape (N, 2) or (N, 3)
         Node coordinates.
-    cells : array-like of int, shape (M, 4)
-        Quad connectivity, counter-clockwise.
+    cells : array-like of int, shape (M, 4) or (M, 8)
+        Quad connectivity, counter-clockwise, or hexahedron connectivity in VTK's order.
     point_data : mapping of str to array-like, optional
         Per-node arrays, ``(N,)`` or ``(N, k)``; see :func:`prepare_array`.
     cell_data : mapping of str to array-like, optional
@@ -209,7 +214,7 @@ def write_vtu(
     """
     pts = prepare_points(points)
     quads = _prepare_cells(cells, len(pts))
-    if check_orientation and len(quads) and np.all(pts[:, 2] == 0.0):
+    if check_orientation and quads.shape[1] == 4 and len(quads) and np.all(pts[:, 2] == 0.0):
         area = _signed_areas(pts, quads)
         bad = np.flatnonzero(area <= 0.0)
         if bad.size:
@@ -222,7 +227,7 @@ def write_vtu(
     cdata = {
         str(k): [prepare_array(v, len(quads), str(k))] for k, v in (cell_data or {}).items()
     }
-    mesh = meshio.Mesh(pts, [("quad", quads)], point_data=pdata, cell_data=cdata)
+    mesh = meshio.Mesh(pts, [(CELL_TYPES[quads.shape[1]], quads)], point_data=pdata, cell_data=cdata)
     with atomic_path(path) as tmp:
         meshio.write(
             tmp,
@@ -263,7 +268,7 @@ def pvd_text(entries: list[tuple[float, str]]) -> str:
 
 
 class PVDWriter:
-    """Write a time series of quad-mesh snapshots for ParaView.
+    """Write a time series of quad- or hexahedron-mesh snapshots for ParaView.
 
     Parameters
     ----------
@@ -368,8 +373,8 @@ class PVDWriter:
         points : array-like, shape (N, 2) or (N, 3)
             Node coordinates (reference configuration; displacements are
             best given as a point vector for ParaView's *Warp By Vector*).
-        cells : array-like of int, shape (M, 4)
-            Quad connectivity, counter-clockwise.
+        cells : array-like of int, shape (M, 4) or (M, 8)
+            Quad or hexahedron connectivity (see :func:`write_vtu`).
         point_data, cell_data : mapping of str to array-like, optional
             Arrays per node / per cell; see :func:`write_vtu`.
 
