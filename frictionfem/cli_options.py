@@ -66,7 +66,7 @@ def summary_of(res):
     return res.summary, res.run_dir
 
 
-def model_command(name: str, package: str, runner: str, example: str, report, doc: str, stops=()):
+def model_command(name: str, package: str, runner: str, example: str, report, doc: str, stops=(), preamble=None):
     """The typer command body ``<name>_command`` of the model package ``package`` (e.g.
     ``"frictionfem.oned"``): ``CONFIG [--set ...] [--out DIR] [--force] [--quiet]``.
 
@@ -75,6 +75,7 @@ def model_command(name: str, package: str, runner: str, example: str, report, do
     force=..., progress=not quiet)`` with the run folder of :func:`run_folder` (see
     :func:`run_or_exit` for ``stops``), prints ``run folder: ...`` and the lines of
     ``report(summary, quiet)``, and returns what the runner returned (a Result or a summary).
+    ``preamble(cfg)``, when given, yields lines printed before the run starts.
     The model is imported (and ``stops`` called, when it is a function) only when the command
     runs.  The body can also be called directly (pass every argument).
     """
@@ -82,6 +83,8 @@ def model_command(name: str, package: str, runner: str, example: str, report, do
 
     def command(config, set_=None, out=None, force=False, quiet=False):
         cfg = load_or_exit(importlib.import_module(package + ".config").load_config, config, set_)
+        for line in (preamble(cfg) if preamble else ()):
+            typer.echo(line)
         run = getattr(importlib.import_module(package + ".run"), runner)
         res = run_or_exit(run, cfg, run_folder(cfg, config, out), force=force, progress=not quiet,
                           stops=stops() if callable(stops) else stops)

@@ -1,10 +1,13 @@
 """Benchmarks of the block solver, each measured in this one process (timings on a shared
 machine are noisy: only ratios measured side by side mean much).
 
-Run:  python studies/bench_block.py [--quick] [--only ref,a,b,c,d,f,g,p]
+Run:  python studies/bench_block.py [--quick] [--only ref,acc,a,b,c,d,f,g,p]
 
 ref  the reference model (``models/otsuki2013_2d.toml``: L/H = 4, H/40, 3 stick-slip cycles)
-     with the default implicit integrator: wall time and steps (target ≤ 20 s).
+     as shipped (``solver.accuracy = "converged"``): wall time and steps.
+acc  the reference model with ``solver.accuracy = "converged"`` (the default) against ``"survey"``,
+     alternated in this process (survey, converged, survey, converged): μ_M per cycle, steps, the
+     best wall time of each and their ratio (``--quick``: H/20, first bulk slip).
 a    implicit default against the explicit central-difference baseline at equal μ_M (±1 %)
      on a case the explicit run can finish (L/H = 1, H/20, to the first bulk slip): wall
      times, steps and the speed ratio (target ≥ 300×).
@@ -17,7 +20,7 @@ c    per-step cost of the reference run in units of one back-substitution of the
      final field).
 d    peak memory (resident set) of a run at L/H = 16, H/40 to its first bulk slip, in a
      fresh process (target < 2 GB).
-g    the graded mesh (``mesh.z_growth``): the reference geometry (L/H = 4, H/40; ``--L 16`` for
+g    the graded mesh (``mesh.z_growth``, both with ``solver.accuracy = "survey"``): the reference geometry (L/H = 4, H/40; ``--L 16`` for
      L/H = 16) to its first bulk slip with ``solver.resolve_fronts = true``, on the uniform mesh and
      graded above z = 0.2 H by 1.3 a row (``graded_mesh.GRADED``), back to back: μ_M_first of each, their
      difference, DOFs, steps, wall times and the speed ratio (not in the default set).
@@ -53,6 +56,8 @@ from frictionfem import load_config, simulate  # noqa: E402
 
 MODEL = ROOT / "models" / "otsuki2013_2d.toml"
 QUIET = ["output.vtk=false", "output.plots=false"]
+#: the adaptive controller alone on the uniform mesh: the solver measured as such (b, f, g)
+SURVEY = ["solver.accuracy=survey", "mesh.z_growth=1.0"]
 
 
 def timed(sets, progress=False):
@@ -64,8 +69,10 @@ def timed(sets, progress=False):
 
 def backsub_seconds(cfg, repeat: int = 30) -> float:
     """Best-of-5 time of one back-substitution with the factorised A of the largest step."""
+    from frictionfem.block.accuracy import resolve
     from frictionfem.block.operators import build_operators
     from frictionfem.block.steppers import ImplicitStepper, Loading
+    cfg = resolve(cfg)              # the mesh and steps the run itself used
     ops = build_operators(cfg)
     st = ImplicitStepper(ops, cfg, Loading.from_config(cfg))
     lu = st.level(0)["lu"]
@@ -202,7 +209,7 @@ def bench_b(quick):
     print("b. cost per stick-slip cycle against DOFs, L/H = 4 (second cycle)")
     nd, cost = [], []
     for h in sizes:
-        w, r = timed([f"mesh.element_size={h}", "loading.n_slip_events=2"])
+        w, r = timed(SURVEY + [f"mesh.element_size={h}", "loading.n_slip_events=2"])
         c = second_cycle(r)
         s = r.summary
         if c is None:
@@ -212,7 +219,7 @@ def bench_b(quick):
         nd.append(s["ndof"])
         cost.append(sec)
         tm = s["timing_s"]
-        tb = backsub_seconds(load_config(MODEL, QUIET + [f"mesh.element_size={h}"]), repeat=10)
+        tb = backsub_seconds(load_config(MODEL, QUIET + SURVEY + [f"mesh.element_size={h}"]), repeat=10)
         print(f"   H/{1 / h:.0f}: ndof {s['ndof']:7d}   cycle {sec:8.2f} s   steps/cycle {nsteps:6d}   "
               f"{1e3 * sec / nsteps:.3f} ms/step   run wall {w:.1f} s   mu_M {['%.4f' % m for m in s['mu_M']]}")
         print(f"          whole run: back-substitutions {100 * tm['solve'] / w:.0f} %, base solve "
@@ -270,7 +277,8 @@ def bench_g(quick, L=4.0):
     sys.path.insert(0, str(ROOT / "studies"))
     from graded_mesh import GRADED          # the one home of the measured grading
     es = 0.1 if quick else 0.025
-    base = [f"geometry.L={L!r}", f"mesh.element_size={es}", "loading.n_slip_events=1", "solver.resolve_fronts=true"]
+    base = SURVEY + [f"geometry.L={L!r}", f"mesh.element_size={es}", "loading.n_slip_events=1",
+                     "solver.resolve_fronts=true"]
     print(f"g. graded mesh against uniform, L/H = {L:g}, H/{round(1 / es)}, resolve_fronts, first bulk slip")
     res = {}
     for name, extra in (("uniform", []), ("graded", GRADED)):
@@ -289,7 +297,7 @@ def bench_f(quick, extra=()):
     """Fused one-call step against its parts called separately, alternated, best of two each."""
     from frictionfem.block.steppers import ImplicitStepper
     es = 0.1 if quick else 0.05
-    sets = [f"mesh.element_size={es}", "loading.n_slip_events=1", "solver.resolve_fronts=true", *extra]
+    sets = SURVEY + [f"mesh.element_size={es}", "loading.n_slip_events=1", "solver.resolve_fronts=true", *extra]
     print(f"f. fused compiled step against its parts, L/H = 4, H/{round(1 / es)}, resolve_fronts, first bulk slip")
     best = {}
     mu = {}
@@ -312,22 +320,43 @@ def bench_f(quick, extra=()):
     return {"ratio": ratio, "best_s": best, "mu_M_first": {k: sorted(v) for k, v in mu.items()}}
 
 
+def bench_acc(quick):
+    """solver.accuracy converged (the default) against survey, alternated, best of two each."""
+    sets = ["mesh.element_size=0.05", "loading.n_slip_events=1"] if quick else []
+    print("acc. reference model, accuracy converged against survey" + (" (quick: H/20, first bulk slip)" if quick
+                                                                      else " (H/40, 3 cycles)"))
+    best, out = {}, {}
+    for acc in ("survey", "converged", "survey", "converged"):
+        w, r = timed(sets + [f"solver.accuracy={acc}"])
+        s = r.summary
+        best[acc] = min(best.get(acc, math.inf), w)
+        out[acc] = {"mu_M": s["mu_M"], "steps": s["n_steps"], "ndof": s["ndof"]}
+        print(f"   {acc:9s} wall {w:7.1f} s  steps {s['n_steps']:7d}  ndof {s['ndof']:6d}  mu_M "
+              f"{['%.4f' % m for m in s['mu_M']]}", flush=True)
+    ratio = best["converged"] / best["survey"]
+    print(f"   converged/survey wall (best of two each): {ratio:.2f}x ({best['converged']:.1f} s against "
+          f"{best['survey']:.1f} s)")
+    return {"ratio": ratio, "best_s": best, **out}
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="small cases only (CI)")
-    ap.add_argument("--only", default="ref,a,b,c,d", help="comma-separated subset of ref,a,b,c,d,f,g,p")
+    ap.add_argument("--only", default="ref,a,b,c,d", help="comma-separated subset of ref,acc,a,b,c,d,f,g,p")
     ap.add_argument("--L", type=float, default=4.0, help="g: block length L/H (default 4)")
     args = ap.parse_args(argv)
     which = set(args.only.split(","))
-    bad = which - {"ref", "a", "b", "c", "d", "f", "g", "p"}
+    bad = which - {"ref", "acc", "a", "b", "c", "d", "f", "g", "p"}
     if bad:
-        ap.error(f"--only: unknown part(s) {sorted(bad)}; allowed: ref, a, b, c, d, f, g, p")
+        ap.error(f"--only: unknown part(s) {sorted(bad)}; allowed: ref, acc, a, b, c, d, f, g, p")
     out = {}
     if "ref" in which or "c" in which:
         sets, w, s = bench_ref(args.quick)
         out["ref_wall"] = w
         if "c" in which:
             out["c_step_over_backsub"] = bench_c(sets, s)
+    if "acc" in which:
+        out["acc"] = bench_acc(args.quick)
     if "a" in which:
         out["a_ratio"] = bench_a(args.quick)
     if "b" in which:

@@ -47,6 +47,9 @@ sys.path.insert(0, str(ROOT))
 from frictionfem import load_config, simulate  # noqa: E402
 
 MODEL = ROOT / "models" / "otsuki2013_2d.toml"
+#: every setting is named in full: the adaptive controller alone on the uniform mesh, plus the
+#: setting's own keys (so the rule of solver.accuracy = "converged" adds nothing)
+SURVEY = ["solver.accuracy=survey", "mesh.z_growth=1.0"]
 
 
 def main(argv=None):
@@ -68,8 +71,9 @@ def main(argv=None):
                               extra=["geometry.L=2", "loading.V=1e-4"])
     if args.ensemble:
         return ensemble_study(args.ensemble, args.eps, args.mesh, args.slips, args.jobs, args.cases.split(","))
-    base = ["output.vtk=false", "output.plots=false", f"mesh.element_size={args.mesh}", "loading.n_slip_events=1"]
-    cases = [("adaptive default", []), ("adaptive, rtol = 2.5e-4", ["solver.rtol=2.5e-4"]),
+    base = ["output.vtk=false", "output.plots=false", f"mesh.element_size={args.mesh}", "loading.n_slip_events=1",
+            *SURVEY]
+    cases = [("adaptive (survey)", []), ("adaptive, rtol = 2.5e-4", ["solver.rtol=2.5e-4"]),
              ("resolve_fronts", ["solver.resolve_fronts=true"])]
     cases += [(f"fixed dt = {dt}", ["solver.adaptive=false", f"solver.dt_max={dt}"])
               for dt in args.fixed.split(",") if dt]
@@ -115,7 +119,7 @@ def ensemble_study(n, eps, mesh, slips, jobs, cases, extra=()):
     from frictionfem.block.operators import build_operators
     from frictionfem.block.steppers import ImplicitStepper, Loading
     base = ["output.vtk=false", "output.plots=false", f"mesh.element_size={mesh}",
-            f"loading.n_slip_events={slips}", "loading.U_max=1.0", *extra]
+            f"loading.n_slip_events={slips}", "loading.U_max=1.0", *SURVEY, *extra]
     cfg0 = load_config(MODEL, base)
     dt_front = ImplicitStepper(build_operators(cfg0), cfg0, Loading.from_config(cfg0)).dt_front
     settings = {"default": [], "resolve_fronts": ["solver.resolve_fronts=true"],

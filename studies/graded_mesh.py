@@ -9,10 +9,13 @@ Each case is the reference model (``models/otsuki2013_2d.toml``, P_ext = 0.006) 
 * ``uniform_rf``       uniform mesh, ``solver.resolve_fronts = true`` (the converged reference);
 * ``graded_rf``        graded mesh (``GRADED``: uniform up to z = 0.2 H, then each row 1.3× taller, at most
                        8 element sizes), ``resolve_fronts``;
-* ``uniform_default``  uniform mesh, the adaptive default;
-* ``graded_default``   graded mesh, the adaptive default;
-* ``graded_dtK``       graded mesh, the adaptive default with the step capped at K × dt_front
-                       (``solver.front_steps = K``, K = 2, 4).
+* ``uniform_default``  uniform mesh, the adaptive controller alone (``solver.accuracy = "survey"``);
+* ``graded_default``   graded mesh, the same;
+* ``graded_dtK``       graded mesh, the same with the step capped at K × dt_front
+                       (``solver.front_steps = K``, K = 2, 4; K = 4 is ``solver.accuracy = "converged"`` at H/40).
+
+Every case sets ``solver.accuracy = "survey"`` and its mesh explicitly, so that the rule of
+``"converged"`` adds nothing to what a case names.
 
 Printed per case: μ_M of every cycle, μ_M_first, μ_M_steady (the mean after the first), steps, DOFs, wall
 time; then every case against the first one (by default ``uniform_rf``): the relative change of each
@@ -34,7 +37,11 @@ sys.path.insert(0, str(ROOT))
 
 MODEL = ROOT / "models" / "otsuki2013_2d.toml"
 QUIET = ["output.vtk=false", "output.plots=false"]
-GRADED = ["mesh.z_growth=1.3", "mesh.z_fine=0.2", "mesh.max_aspect=8"]
+from frictionfem.block.accuracy import GRADING  # noqa: E402  (the one home of the measured grading)
+
+GRADED = [f"mesh.{k}={v!r}" for k, v in GRADING.items()]
+#: the solver measured as such: the adaptive controller, uniform unless graded here
+SURVEY = ["solver.accuracy=survey", "mesh.z_growth=1.0"]
 CASES = ("uniform_rf", "graded_rf", "uniform_default", "graded_default", "graded_dt2", "graded_dt4")
 
 
@@ -42,7 +49,7 @@ def case_sets(name: str, es: float) -> list[str]:
     """The ``--set`` overrides of one case."""
     if name not in CASES:
         raise SystemExit(f"--cases: unknown case {name!r}; allowed: {', '.join(CASES)}")
-    mesh = GRADED if name.startswith("graded") else []
+    mesh = SURVEY + (GRADED if name.startswith("graded") else [])
     if name.endswith("_rf"):
         return mesh + ["solver.resolve_fronts=true"]
     if name.startswith("graded_dt"):

@@ -15,7 +15,7 @@ For each case (mesh, P_ext, L/H, bulk slips; the reference model otherwise) it r
   dt_front/4 on the first slip (docs/results/speed_accuracy.md, "Accuracy");
 * ``cap_X``: the adaptive default with ``solver.dt_max = X`` (no step longer than X), for every X of
   ``--caps``;
-* ``default``: the adaptive default,
+* ``default``: the adaptive controller alone (``solver.accuracy = "survey"``),
 
 and reports per bulk-slip cycle μ_M and its relative difference from the reference, μ_M_steady
 (the mean over the cycles after the first), the steps and the wall time.  The bar is 1 % on every
@@ -35,6 +35,25 @@ Usage::
 
 Writes ``step_cap.json``, ``step_cap.md`` (the table) and ``step_cap.png`` (every cycle's difference
 from the reference against the steps, one panel per case) into ``--out``.
+
+**In distribution** (``--ensemble N``).  One run against one run cannot tell a bias of the step from
+the branch a bulk slip happens to take, so each setting of each case of :data:`ENSEMBLE_CASES` is run
+as an ensemble of N members (the top pressure per node perturbed by (1 + EPS·ξ), member i seeded
+with i, as ``frictionfem run --ensemble N``), each to ≥ 4 bulk slips, and judged by
+
+* the first cycle: the ensemble means agree with the reference's within 1 %;
+* the later cycles: every after-slip cycle of every member pooled; the setting passes when
+  |Δ mean| ≤ max(1 % of the reference mean, 2·√(SE₁² + SE₂²)).
+
+Each member is a run folder ``<out>/<case>/<setting>/member_<i>`` (reused when finished, so the
+study resumes), and every finished member is a row of ``<out>/accuracy_ensembles.csv``.  With
+``--results CSV`` nothing runs: the table (``accuracy_criterion.md``) and the figure
+(``accuracy_criterion.png``) are drawn from the rows of that file, for instance the committed
+``docs/results/data/accuracy_ensembles.csv``; the runs still missing are listed.
+
+    python studies/step_cap.py --ensemble 4 --jobs 2 --out runs/accuracy
+    python studies/step_cap.py --results docs/results/data/accuracy_ensembles.csv --out runs/accuracy
+    python studies/step_cap.py --ensemble 2 --quick   # CI size: H/10, L/H = 2, two members
 """
 
 from __future__ import annotations
@@ -50,6 +69,9 @@ sys.path.insert(0, str(ROOT))
 
 MODEL = ROOT / "models" / "otsuki2013_2d.toml"
 QUIET = ["output.vtk=false", "output.plots=false"]
+#: every setting of this study is named in full: the adaptive controller alone on the uniform mesh,
+#: plus what the setting adds (so the rule of solver.accuracy = "converged" adds nothing)
+SURVEY = ["solver.accuracy=survey", "mesh.z_growth=1.0"]
 # name: (mesh.element_size, loading.P_ext, geometry.L, loading.n_slip_events, reference setting)
 CASES = {
     "h40_P0.006": (0.025, 0.006, 4.0, 3, "rf"),
@@ -67,11 +89,11 @@ TOL = 0.01          # the bar on every cycle
 def settings(caps, reference="half") -> dict[str, list[str]]:
     """Setting name → its config overrides: dt_front/2 (unless the reference is rf), rf, one per cap,
     the default."""
-    out = {"half": ["solver.front_steps=0.5"]} if reference == "half" else {}
-    out["rf"] = ["solver.resolve_fronts=true"]
+    out = {"half": SURVEY + ["solver.front_steps=0.5"]} if reference == "half" else {}
+    out["rf"] = SURVEY + ["solver.resolve_fronts=true"]
     for c in caps:
-        out[f"cap_{c:g}"] = [f"solver.dt_max={c!r}"]
-    out["default"] = []
+        out[f"cap_{c:g}"] = SURVEY + [f"solver.dt_max={c!r}"]
+    out["default"] = list(SURVEY)
     return out
 
 
@@ -181,6 +203,237 @@ def figure(rows: list[dict], path: Path) -> Path:
     return save_png(fig, path)
 
 
+# ---------------------------------------------------------------------------
+# in distribution: ensembles per setting and the criterion
+# ---------------------------------------------------------------------------
+
+#: the settings of the ensemble study: name -> overrides.  "survey" is the adaptive controller with
+#: no cap; "half" (Δt ≤ dt_front/2) and "rf" (Δt ≤ dt_front) are references; "graded_fs4" is the
+#: graded mesh of docs/results/speed_accuracy.md with a cap of 4 dt_front.
+ENSEMBLE_SETTINGS = {
+    "half": SURVEY + ["solver.front_steps=0.5"],
+    "rf": SURVEY + ["solver.resolve_fronts=true"],
+    "cap_0.03": SURVEY + ["solver.dt_max=0.03"],
+    "graded_fs4": SURVEY + ["mesh.z_growth=1.3", "mesh.z_fine=0.2", "mesh.max_aspect=8.0", "solver.front_steps=4.0"],
+    "survey": list(SURVEY),
+}
+#: name: (mesh.element_size, loading.P_ext, geometry.L, bulk slips, reference, other settings).
+#: At H/40 the reference is rf: four members of four cycles at dt_front/2 are ≈ 1.9 M steps of the
+#: uniform mesh, and rf equals fixed Δt = dt_front/2 and dt_front/4 on the first slip there.
+ENSEMBLE_CASES = {
+    "h40_P0.006": (0.025, 0.006, 4.0, 4, "rf", ("graded_fs4", "survey")),
+    "h20_P0.003": (0.05, 0.003, 4.0, 4, "half", ("cap_0.03", "survey")),
+    "h20_P0.006": (0.05, 0.006, 4.0, 4, "half", ("cap_0.03", "survey")),
+    "h20_P0.012": (0.05, 0.012, 4.0, 4, "half", ("cap_0.03", "survey")),
+    "h10_P0.006": (0.1, 0.006, 4.0, 4, "half", ("survey",)),
+    "h10_L8_P0.006": (0.1, 0.006, 8.0, 4, "half", ("survey",)),
+}
+QUICK_ENSEMBLE_CASES = {"h10_L2_P0.006": (0.1, 0.006, 2.0, 2, "half", ("survey",))}
+#: recording only (the bulk-slip cycles are tracked at every step whatever is recorded)
+ENSEMBLE_QUIET = QUIET + ["output.history_every=20", "output.xt_every=5", "loading.U_max=1.0"]
+ENSEMBLE_COLUMNS = ("case", "setting", "member", "seed", "eps", "element_size", "P_ext", "L", "mu_M",
+                    "n_slip_events", "n_steps", "wall_s", "ndof", "stop_reason")
+
+
+def ensemble_config(case, setting: str):
+    from frictionfem import load_config
+    return load_config(MODEL, ENSEMBLE_QUIET + case_sets(case) + ENSEMBLE_SETTINGS[setting])
+
+
+def run_member(case_name: str, case, setting: str, member: int, eps: float, out: Path, force: bool) -> dict:
+    """One ensemble member into ``out/case/setting/member_<i>`` (reused when finished with the same
+    config); returns its row of :data:`ENSEMBLE_COLUMNS` (``mu_M``: the list of cycles)."""
+    from frictionfem.block.run import simulate
+    cfg = ensemble_config(case, setting)
+    folder = out / case_name / setting / f"member_{member:03d}"
+    summ = folder / "summary.json"
+    if summ.exists() and (folder / "config.toml").read_text() == cfg.to_toml():
+        s = json.loads(summ.read_text())
+    else:
+        again = folder.exists() and not summ.exists()
+        s = simulate(cfg, out=folder, force=force or again, perturbation={"eps": eps, "seed": member}).summary
+    return {"case": case_name, "setting": setting, "member": member, "seed": member, "eps": eps,
+            "element_size": case[0], "P_ext": case[1], "L": case[2],
+            "mu_M": [float(m) for m in s["mu_M"]], "n_slip_events": int(s["n_slip_events"]),
+            "n_steps": int(s["n_steps"]), "wall_s": float(s["wall_time_s"]), "ndof": int(s["ndof"]),
+            "stop_reason": s["stop_reason"]}
+
+
+def read_rows(path: Path) -> list[dict]:
+    import csv
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    for r in rows:
+        r["mu_M"] = [float(x) for x in r["mu_M"].split(";") if x]
+        for k in ("member", "seed", "n_slip_events", "n_steps", "ndof"):
+            r[k] = int(r[k])
+        for k in ("eps", "element_size", "P_ext", "L", "wall_s"):
+            r[k] = float(r[k])
+    return rows
+
+
+def write_rows(path: Path, rows: list[dict]) -> Path:
+    from frictionfem.io.rundir import write_csv_atomic
+    rows = sorted(rows, key=lambda r: (r["case"], r["setting"], r["member"]))
+    cols = {k: [r[k] if k != "mu_M" else (r[k] if isinstance(r[k], str) else ";".join(repr(m) for m in r[k]))
+                for r in rows] for k in ENSEMBLE_COLUMNS}
+    return write_csv_atomic(path, cols)
+
+
+def _mean_se(x) -> tuple[float, float, int]:
+    import numpy as np
+    a = np.asarray(x, dtype=float)
+    if a.size == 0:
+        return math.nan, math.nan, 0
+    return float(a.mean()), (float(a.std(ddof=1)) / math.sqrt(a.size) if a.size > 1 else math.nan), int(a.size)
+
+
+def criterion(rows: list[dict], cases: dict) -> list[dict]:
+    """Per case and setting: the first-cycle and pooled later-cycle means ± SE, their differences from
+    the case's reference, the bound max(1 %, 2·√(SE₁² + SE₂²)) and the verdicts."""
+    out = []
+    for cn, case in cases.items():
+        ref_name = case[4]
+        group = {}
+        for r in rows:
+            if r["case"] == cn:
+                group.setdefault(r["setting"], []).append(r)
+        stats = {}
+        for sn, members in group.items():
+            first = [m["mu_M"][0] for m in members if m["mu_M"]]
+            later = [x for m in members for x in m["mu_M"][1:]]
+            stats[sn] = {"first": _mean_se(first), "later": _mean_se(later), "members": len(members),
+                         "steps": sum(m["n_steps"] for m in members) / len(members),
+                         "wall": sum(m["wall_s"] for m in members) / len(members),
+                         "min_slips": min(m["n_slip_events"] for m in members)}
+        ref = stats.get(ref_name)
+        for sn in [ref_name, *case[5]]:
+            if sn not in stats:
+                continue
+            st = stats[sn]
+            row = {"case": cn, "setting": sn, "reference": ref_name, **st}
+            if ref is not None and sn != ref_name:
+                (f, fse, _), (fr, frse, _) = st["first"], ref["first"]
+                (l, lse, _), (lr, lrse, _) = st["later"], ref["later"]
+                row["d_first"] = f / fr - 1.0
+                row["first_ok"] = abs(row["d_first"]) <= TOL
+                se2 = math.hypot(lse, lrse) if math.isfinite(lse) and math.isfinite(lrse) else math.nan
+                bound = max(TOL * abs(lr), 2.0 * se2) if math.isfinite(se2) else TOL * abs(lr)
+                row["d_later"] = l / lr - 1.0
+                row["later_bound"] = bound / abs(lr)
+                row["later_ok"] = abs(l - lr) <= bound
+                row["passes"] = row["first_ok"] and row["later_ok"]
+                row["steps_over_ref"] = st["steps"] / ref["steps"]
+            surv = stats.get("survey")
+            row["wall_over_survey"] = st["wall"] / surv["wall"] if surv else math.nan
+            out.append(row)
+    return out
+
+
+def criterion_table(crit: list[dict]) -> str:
+    lines = ["| case | setting | members × bulk slips | μ_M first cycle (mean ± SE) | Δ first | later cycles pooled "
+             "(mean ± SE, n) | Δ later | bound | passes | steps / member | steps / reference | wall / member (s) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in crit:
+        (f, fse, _), (l, lse, n) = r["first"], r["later"]
+        is_ref = r["setting"] == r["reference"]
+        pct = (lambda x: f"{100 * x:+.2f} %")
+        ok = "reference" if is_ref else ("yes" if r["passes"] else
+                                         "no (" + ", ".join(w for w, k in (("first", "first_ok"), ("later", "later_ok"))
+                                                            if not r[k]) + ")")
+        lines.append(
+            f"| {r['case']} | {r['setting']} | {r['members']} × ≥{r['min_slips']} | {f:.4f} ± {fse:.4f} | "
+            f"{'' if is_ref else pct(r['d_first'])} | {l:.4f} ± {lse:.4f} ({n}) | "
+            f"{'' if is_ref else pct(r['d_later'])} | {'' if is_ref else '±%.2f %%' % (100 * r['later_bound'])} | "
+            f"{ok} | {r['steps']:.0f} | {'1.00' if is_ref else '%.2f' % r['steps_over_ref']} | {r['wall']:.0f} |")
+    return "\n".join(lines) + "\n"
+
+
+def criterion_figure(crit: list[dict], path: Path) -> Path:
+    """One panel per case: the first-cycle and pooled later-cycle means of every setting against the
+    reference (%, ± 2 SE combined), with the ±1 % band and the later-cycle bound."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from frictionfem.io.plots import save_png
+    cases = list(dict.fromkeys(r["case"] for r in crit))
+    ncol = min(3, len(cases))
+    nrow = math.ceil(len(cases) / ncol)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(max(6.4, 4.4 * ncol), 3.4 * nrow + 0.7), squeeze=False)
+    for ax, c in zip(axes.flat, cases):
+        rs = [r for r in crit if r["case"] == c and r["setting"] != r["reference"]]
+        ref = next((r for r in crit if r["case"] == c and r["setting"] == r["reference"]), None)
+        ax.axhspan(-100 * TOL, 100 * TOL, color="0.9", zorder=0)
+        ax.axhline(0.0, color="k", lw=0.8)
+        for i, r in enumerate(rs):
+            for j, (q, mark) in enumerate((("first", "o"), ("later", "s"))):
+                m, se, _ = r[q]
+                mr, ser, _ = ref[q]
+                err = 200 * math.hypot(se, ser) / mr if math.isfinite(se) and math.isfinite(ser) else 0.0
+                ok = r["first_ok"] if q == "first" else r["later_ok"]
+                ax.errorbar(i + 0.15 * (2 * j - 1), 100 * (m / mr - 1), yerr=err, fmt=mark, ms=7, capsize=3,
+                            color="C2" if ok else "C3", mfc="none" if q == "later" else None)
+        ax.set_xticks(range(len(rs)), [r["setting"] for r in rs])
+        ax.set_xlim(-0.6, len(rs) - 0.4)
+        lo, hi = ax.get_ylim()
+        ax.set_ylim(min(lo, -2.0), max(hi, 2.0))
+        ax.set_title(f"{c} (reference: {ref['setting'] if ref else '?'})", fontsize=10)
+        ax.set_ylabel("μ_M against the reference (%)")
+    for ax in list(axes.flat)[len(cases):]:
+        ax.set_visible(False)
+    handles = [plt.Line2D([], [], ls="", marker="o", color="0.3", label="first cycle, mean ± 2 SE"),
+               plt.Line2D([], [], ls="", marker="s", mfc="none", color="0.3", label="later cycles pooled, mean ± 2 SE"),
+               plt.Line2D([], [], ls="", marker="s", color="C2", label="passes"),
+               plt.Line2D([], [], ls="", marker="s", color="C3", label="fails"),
+               plt.Rectangle((0, 0), 1, 1, color="0.9", label="±1 %")]
+    fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=8, frameon=False)
+    fig.suptitle("Converged in distribution? Ensemble means of μ_M against the reference of each case", fontsize=10)
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
+    return save_png(fig, path)
+
+
+def ensemble_main(a) -> list[dict]:
+    """Run (or, with --results, only read) the ensembles and write the criterion's table and figure."""
+    from frictionfem.io.rundir import write_text_atomic
+    cases = QUICK_ENSEMBLE_CASES if a.quick else {c: ENSEMBLE_CASES[c] for c in a.ens_cases}
+    n = a.ensemble
+    wanted = [(cn, c, sn, i) for cn, c in cases.items() for sn in (c[4], *c[5]) for i in range(n)]
+    csv_path = a.out / "accuracy_ensembles.csv"
+    run_settings = getattr(a, "ens_settings", None)
+    if a.results is not None:
+        rows = [r for r in read_rows(a.results) if r["case"] in cases]
+        have = {(r["case"], r["setting"], r["member"]) for r in rows}
+        for cn, _, sn, i in wanted:
+            if (cn, sn, i) not in have:
+                print(f"not run yet: {cn}/{sn}/member_{i:03d}")
+    else:
+        from joblib import Parallel, delayed
+        a.out.mkdir(parents=True, exist_ok=True)
+        resume = getattr(a, "resume_from", None)
+        rows = read_rows(csv_path) if csv_path.exists() else (read_rows(resume) if resume is not None else [])
+        have = {(r["case"], r["setting"], r["member"]) for r in rows}
+        todo = [w for w in wanted if (w[0], w[2], w[3]) not in have and (run_settings is None or w[2] in run_settings)]
+        # longest first (the references), so the two workers finish together
+        todo.sort(key=lambda w: ({"rf": 0, "half": 1}.get(w[2], 2), -w[1][0] ** -2 * w[1][2]))
+        for row in Parallel(n_jobs=a.jobs, return_as="generator_unordered", verbose=0)(
+                delayed(run_member)(cn, c, sn, i, a.eps, a.out, a.force) for cn, c, sn, i in todo):
+            rows.append(row)
+            write_rows(csv_path, rows)
+            print(f"{row['case']}/{row['setting']}/member_{row['member']:03d}: mu_M "
+                  f"{' / '.join('%.4f' % m for m in row['mu_M'])}, "
+                  f"{row['n_steps']} steps, {row['wall_s']:.0f} s", flush=True)
+    crit = criterion(rows, cases)
+    md = criterion_table(crit)
+    a.out.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(a.out / "accuracy_criterion.md", md)
+    if crit:
+        criterion_figure(crit, a.out / "accuracy_criterion.png")
+    print(md)
+    print(f"wrote {a.out / 'accuracy_criterion.md'}, accuracy_criterion.png"
+          + ("" if a.results is not None else f", {csv_path}"))
+    return crit
+
+
 def parse(argv):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0],
                                  epilog="Cases: " + ", ".join(CASES) + "; --quick: " + ", ".join(QUICK_CASES))
@@ -193,7 +446,44 @@ def parse(argv):
     ap.add_argument("--quick", action="store_true", help="CI size: L/H = 2, H/10, one bulk slip, cap 0.03")
     ap.add_argument("--report", action="store_true",
                     help="run nothing: the table and figure from the finished runs in --out (missing ones are listed)")
+    ap.add_argument("--ensemble", type=int, default=0, metavar="N",
+                    help="the criterion in distribution: ensembles of N >= 2 members per setting "
+                         "(cases: " + ", ".join(ENSEMBLE_CASES) + ")")
+    ap.add_argument("--eps", type=float, default=1e-6, help="ensemble: relative perturbation of the top pressure")
+    ap.add_argument("--results", type=Path, default=None, metavar="CSV",
+                    help="ensemble: run nothing, draw the table and figure from the rows of this CSV")
+    ap.add_argument("--settings", default=None,
+                    help="ensemble: comma-separated subset of the settings to run (default: each case's reference "
+                         "and its settings; the table judges what has been run)")
+    ap.add_argument("--resume-from", type=Path, default=None, metavar="CSV",
+                    help="ensemble: start from the finished members in this CSV (e.g. the committed "
+                         "docs/results/data/accuracy_ensembles.csv) when --out holds none yet")
     a = ap.parse_args(argv)
+    if a.results is not None and not a.ensemble:
+        a.ensemble = 4
+    if a.ensemble:
+        if a.ensemble < 2:
+            ap.error(f"--ensemble must be >= 2 (a standard error needs two members), got {a.ensemble}")
+        if not 0 <= a.eps < 1e-2:
+            ap.error(f"--eps must be in [0, 0.01), got {a.eps}")
+        if a.jobs < 1:
+            ap.error(f"--jobs must be >= 1, got {a.jobs}")
+        if a.results is not None and not a.results.is_file():
+            ap.error(f"--results: no such file: {a.results}")
+        given = a.cases != ",".join(CASES)
+        a.ens_cases = [c.strip() for c in a.cases.split(",") if c.strip()] if given else list(ENSEMBLE_CASES)
+        bad = [c for c in a.ens_cases if c not in ENSEMBLE_CASES]
+        if bad and not a.quick:
+            ap.error(f"--cases: unknown {bad}; allowed with --ensemble: {', '.join(ENSEMBLE_CASES)}")
+        a.ens_settings = None
+        if a.settings is not None:
+            a.ens_settings = [t.strip() for t in a.settings.split(",") if t.strip()]
+            bad = [t for t in a.ens_settings if t not in ENSEMBLE_SETTINGS]
+            if bad or not a.ens_settings:
+                ap.error(f"--settings: unknown {bad or 'none given'}; allowed: {', '.join(ENSEMBLE_SETTINGS)}")
+        if a.resume_from is not None and not a.resume_from.is_file():
+            ap.error(f"--resume-from: no such file: {a.resume_from}")
+        return a, None, None
     known = QUICK_CASES if a.quick else CASES
     names = list(known) if a.quick else [c.strip() for c in a.cases.split(",") if c.strip()]
     bad = [c for c in names if c not in known]
@@ -212,6 +502,8 @@ def parse(argv):
 
 def main(argv=None) -> list[dict]:
     a, cases, caps = parse(argv)
+    if a.ensemble:
+        return ensemble_main(a)
     from joblib import Parallel, delayed
     from frictionfem.io.rundir import write_json_atomic, write_text_atomic
     jobs = [(cn, c, sn, ss) for cn, c in cases.items() for sn, ss in settings(caps, c[4]).items()]

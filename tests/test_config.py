@@ -51,7 +51,7 @@ EXPECTED_DEFAULTS = {
         "preload_time": 20.0,
         "wave_check": "warn",
     },
-    "mesh": {"element_size": 0.025, "z_growth": 1.0, "z_fine": 0.3, "max_aspect": 8.0},
+    "mesh": {"element_size": 0.025, "z_fine": 0.3, "max_aspect": 8.0},
     "solver": {
         "integrator": "implicit",
         "scheme": "bdf2",
@@ -60,7 +60,7 @@ EXPECTED_DEFAULTS = {
         "dt_min": 1e-6,
         "adaptive": True,
         "resolve_fronts": False,
-        "front_steps": 0.0,
+        "accuracy": "converged",
         "rtol": 5e-4,
         "friction_tol": 1e-10,
         "max_iter": 100,
@@ -119,11 +119,13 @@ def test_defaults_and_schema_agree_with_validated_defaults():
     sch = schema()
     cfg = validate({})
     flat = {f"{s}.{k}": v for s, d in cfg.to_dict().items() for k, v in d.items()}
-    assert list(sch) == list(flat)
+    # the optional keys chosen by solver.accuracy are absent by default (to_dict leaves them out)
+    assert [k for k in sch if k not in ("mesh.z_growth", "solver.front_steps")] == list(flat)
+    assert cfg.mesh.z_growth is None and cfg.solver.front_steps is None
     for key, spec in sch.items():
         typ, default, description, allowed = spec  # unpackable 4-tuple
         assert description and allowed and typ
-        if key == "geometry.h":
+        if key in ("geometry.h", "mesh.z_growth", "solver.front_steps"):
             assert default is None
         else:
             assert default == flat[key], key
@@ -609,6 +611,7 @@ _PLAUSIBLE = {
         "adaptive": st.booleans(),
         "resolve_fronts": st.booleans(),
         "front_steps": _fl(-1.0, 100.0),
+        "accuracy": st.sampled_from(["converged", "survey", "fast"]),
     },
     "output": {
         "dir": st.text(max_size=8),

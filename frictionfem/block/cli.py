@@ -18,6 +18,12 @@ from ..cli_options import (ForceOpt, OutOpt, QuietOpt, SetOpt, config_arg, fail,
                            run_folder, run_or_exit)
 
 
+def _preamble(cfg):
+    """The accuracy setting the run will use (first line of the output)."""
+    from .accuracy import describe, resolve
+    yield describe(cfg, resolve(cfg))
+
+
 def _report(s, quiet):
     mu = ", ".join(f"{m:.4f}" for m in s["mu_M"])
     yield (f"F_N = {s['F_N']:.4g}; mu_M per cycle = [{mu}]; mu_M_first = {s['mu_M_first']:.4f}; "
@@ -25,6 +31,10 @@ def _report(s, quiet):
     yield (f"bulk slips: {s['n_slip_events']} (stop: {s['stop_reason']}); precursors catalogued: "
            f"{len(s['precursors'])}; steps: {s['n_steps']}; wall time: {s['wall_time_s']:.1f} s; "
            f"energy residual: {s['energy'].get('residual_rel_physical', float('nan')):.2e}")
+    acc = s.get("accuracy") or {}
+    if acc.get("setting") == "survey":
+        from .accuracy import survey_bias
+        yield "accuracy: survey; " + survey_bias(acc.get("element_size", 0.025))
 
 
 def _stops():
@@ -35,7 +45,8 @@ def _stops():
 
 _DOC = "Run the 2D viscoelastic block with local Amontons friction and write a run folder."
 _EXAMPLE = "models/otsuki2013_2d.toml"
-_single_command = model_command("block", __package__, "simulate", _EXAMPLE, _report, _DOC, stops=_stops)
+_single_command = model_command("block", __package__, "simulate", _EXAMPLE, _report, _DOC, stops=_stops,
+                                preamble=_preamble)
 
 ConfigArg = config_arg(_EXAMPLE)
 
@@ -102,9 +113,14 @@ def block_command(config: ConfigArg, set_: SetOpt = None, out: OutOpt = None, fo
     if jobs < 1:
         fail(f"error: --jobs = {jobs!r} is out of range; allowed: an integer >= 1")
     cfg = load_or_exit(load_config, config, set_)
+    for line in _preamble(cfg):
+        typer.echo(line)
     ens = run_or_exit(simulate_ensemble, cfg, ensemble, run_folder(cfg, config, out), perturbation=eps, seed=seed,
                       force=force, progress=not quiet, jobs=jobs, stops=_stops())
     typer.echo(f"run folder: {ens['run_dir']} (ensemble.json, ensemble.csv, member_000/ ...)")
     for line in _ensemble_report(ens, quiet):
         typer.echo(line)
+    if cfg.solver.accuracy == "survey":
+        from .accuracy import survey_bias
+        typer.echo("accuracy: survey; " + survey_bias(cfg.mesh.element_size))
     return ens

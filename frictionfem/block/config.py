@@ -88,8 +88,10 @@ KEYS = {
     "mesh": {
         "element_size": F(0.025, "target element size", 0.0, lo_open=True,
                           allowed="0 < element_size <= min(geometry.H/4, geometry.L/2)"),
-        "z_growth": F(1.0, "graded mesh: ratio of successive element heights above mesh.z_fine (1: uniform; the "
-                      "elements along x and in the base layer stay element_size)", 1.0, 1.5),
+        "z_growth": F(None, "graded mesh: ratio of successive element heights above mesh.z_fine (1: uniform; the "
+                      "elements along x and in the base layer stay element_size; absent: chosen by "
+                      "solver.accuracy, graded at element sizes <= 0.0375 under 'converged', else uniform)", 1.0, 1.5,
+                      optional=True, default_text="by solver.accuracy"),
         "z_fine": F(0.3, "graded mesh: height of the base layer meshed uniformly at element_size, in H", 0.0,
                     lo_open=True, allowed="geometry.h + geometry.rod_band <= z_fine <= geometry.H when z_growth > 1"),
         "max_aspect": F(8.0, "graded mesh: largest nominal element height, in units of element_size (the rows above "
@@ -107,8 +109,14 @@ KEYS = {
         "resolve_fronts": B(False, "implicit: cap the step at dt_front (a quarter of one element's shear-wave "
                             "transit time), ~10x more steps: mu_M converged in the time step at P_ext = 0.006 "
                             "(H/20, H/40), not at H/20, P_ext = 0.012 (docs/results/speed_accuracy.md, 'A step cap in time units')"),
-        "front_steps": F(0.0, "implicit: cap the step at front_steps x dt_front (dt_front: a quarter of one element's "
-                         "shear-wave transit time; 0: no cap; resolve_fronts = true is a cap of 1)", 0.0, 64.0),
+        "accuracy": S("converged", "implicit: 'converged' steps as finely as mu_M needs to be converged in the time "
+                      "step (a rule by element size: adaptive at >= H/10, dt <= 0.03 at H/20, dt <= 4 dt_front and a "
+                      "mesh graded in height at H/40; frictionfem.block.accuracy) or 'survey' (the adaptive controller "
+                      "alone on the mesh as given: fewer steps, a measured bias of a few per cent, for exploring)",
+                      ("converged", "survey")),
+        "front_steps": F(None, "implicit: cap the step at front_steps x dt_front (dt_front: a quarter of one element's "
+                         "shear-wave transit time; resolve_fronts = true is a cap of 1; absent: chosen by "
+                         "solver.accuracy)", 0.0, 64.0, lo_open=True, optional=True, default_text="by solver.accuracy"),
         "rtol": F(5e-4, "adaptive step tolerance (F_T/F_N may change by rtol·mu_S per step)", 0.0, 1.0,
                   lo_open=True, hi_open=True),
         "friction_tol": F(1e-10, "stick/slip solve tolerance", 0.0, 1e-2, lo_open=True, hi_open=True),
@@ -196,7 +204,7 @@ def _config(c: dict[str, dict[str, Any]]) -> list[str]:
         problems.append(out_of_range("mesh.element_size", es, "0 < element_size <= min(geometry.H/4, geometry.L/2)",
                                      f"= {bound!r} with geometry.H = {g['H']!r}, geometry.L = {g['L']!r}"))
     m = c["mesh"]
-    if m["z_growth"] > 1.0 and not g["h"] + g["rod_band"] <= m["z_fine"] <= g["H"]:
+    if (m["z_growth"] or 1.0) > 1.0 and not g["h"] + g["rod_band"] <= m["z_fine"] <= g["H"]:
         problems.append(out_of_range("mesh.z_fine", m["z_fine"],
                                      "geometry.h + geometry.rod_band <= z_fine <= geometry.H when mesh.z_growth > 1",
                                      f"geometry.h + geometry.rod_band = {g['h'] + g['rod_band']!r}, "

@@ -275,7 +275,10 @@ def unit_face_loads(mesh, basis: Basis, vertical: int) -> tuple[np.ndarray, np.n
 
 
 def build_operators(cfg) -> BlockOperators:
-    """Assemble the block's operators from a validated :class:`frictionfem.block.config.Config`."""
+    """Assemble the block's operators from a validated :class:`frictionfem.block.config.Config`
+    (its mesh as ``solver.accuracy`` resolves it: :func:`frictionfem.block.accuracy.resolve`)."""
+    from .accuracy import resolve
+    cfg = resolve(cfg)
     g, mat, msh = cfg.geometry, cfg.material, cfg.mesh
     L, H = g.L, g.H
     nx, _ = mesh_divisions(L, H, msh.element_size)

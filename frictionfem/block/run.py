@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from ..result import Result
+from .accuracy import record as accuracy_record, resolve as resolve_accuracy
 from .observables import Observer
 from .operators import build_operators, stresses
 from .steppers import ExplicitStepper, ImplicitStepper, Loading
@@ -141,9 +142,12 @@ def simulate(config, out=None, force: bool = False, progress: bool = False, pert
     ConfigError
         when ``loading.wave_check = "error"`` and the start-up wave is too strong (:func:`check_wave`).
     """
-    cfg = config
+    user_cfg = config
+    # the effective config: solver.accuracy's rule applied (frictionfem.block.accuracy); the run
+    # folder keeps the config as given, which resolves to the same again
+    cfg = resolve_accuracy(user_cfg)
     check_wave(cfg)
-    run_dir, writer = _open_run(cfg, out, force)
+    run_dir, writer = _open_run(user_cfg, out, force)
     wall0 = time.perf_counter()
     ops = build_operators(cfg)
     pert = None
@@ -163,11 +167,12 @@ def simulate(config, out=None, force: bool = False, progress: bool = False, pert
     timing = dict(getattr(stepper, "timing", {}))
     timing.update({"assembly": t_assembly, "observables": t_obs, "output": t_out})
     summary["timing_s"] = timing
+    summary["accuracy"] = accuracy_record(user_cfg, cfg)
     hist, iface = obs.arrays()
     fronts = obs.fronts()                  # rupture fronts per event: fronts.json, fronts.csv
     summary["fronts"] = {"wave_speeds": fronts["summary"]["wave_speeds"],
                          "events": [{k: ev.get(k) for k in FRONT_SUMMARY_KEYS} for ev in fronts["summary"]["events"]]}
-    res = Result(config=cfg, summary=summary, history=hist, interface=iface, run_dir=run_dir, timing=timing)
+    res = Result(config=user_cfg, summary=summary, history=hist, interface=iface, run_dir=run_dir, timing=timing)
     res.fronts = fronts                    # per event: switch times, speeds, τ/p profiles
     if run_dir is not None:
         write_run(res, run_dir)

@@ -161,6 +161,8 @@ class ImplicitStepper:
     base_solve = staticmethod(solve_contact_interface)
 
     def __init__(self, ops, cfg, loading: Loading):
+        from .accuracy import resolve
+        cfg = resolve(cfg)              # the step caps of solver.accuracy (idempotent)
         self.ops, self.cfg, self.loading = ops, cfg, loading
         s = cfg.solver
         self.theta = s.theta
@@ -196,7 +198,7 @@ class ImplicitStepper:
             # "Accuracy: μ_M of the first slip against the time step")
             self.dt_max = min(self.dt_max, self.dt_front)
             self.dt_min = min(self.dt_min, 0.5 * self.dt_max)
-        if s.front_steps > 0.0 and s.front_steps * self.dt_front < self.dt_max:
+        if s.front_steps is not None and s.front_steps * self.dt_front < self.dt_max:
             # a cap of a few dt_front: on a mesh graded in height, 4 dt_front kept every cycle's μ_M
             # within 0.3 % of resolve_fronts at the reference point (docs/results/speed_accuracy.md,
             # "A mesh graded in height")

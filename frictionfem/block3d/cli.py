@@ -51,8 +51,9 @@ def is_block3d(config, sets=None) -> bool:
 def _report(s, quiet):
     mu = ", ".join(f"{m:.4f}" for m in s["mu_M"])
     ac = ", ".join(f"{a:.4g}" for a in s["A_c"])
+    qs = ", ".join(f"{a:.4g}" for a in s["A_c_quasi_static"])
     yield (f"F_N = {s['F_N']:.4g}; mu_M per cycle = [{mu}]; mu_M_first = {s['mu_M_first']:.4f}; "
-           f"A_c per bulk slip = [{ac}]")
+           f"A_c per bulk slip = [{ac}]; A_c_quasi_static = [{qs}]; precursors: {s['n_precursors']}")
     yield (f"bulk slips: {s['n_slip_events']} (stop: {s['stop_reason']}); DOFs: {s['ndof']}; steps: {s['n_steps']}; "
            f"wall time: {s['wall_time_s']:.1f} s")
 
@@ -63,5 +64,11 @@ def _stops():
 
 
 _DOC = "Run the 3D viscoelastic block with a 2D frictional interface and write a run folder."
+def _preamble(cfg):
+    """The accuracy setting the run will use (first line of the output), as in 2D."""
+    from ..block.accuracy import describe, resolve
+    yield describe(cfg, resolve(cfg))
+
+
 block3d_command = model_command("block3d", __package__, "simulate", "models/iwashita2023_3d.toml", _report, _DOC,
-                                stops=_stops)
+                                stops=_stops, preamble=_preamble)

@@ -33,7 +33,7 @@ __all__ = ["ConfigError", "Config", "SCHEMA", "SECTIONS", "DEFAULTS", "MODEL", "
 #: the value of ``meta.model`` that selects this model
 MODEL = "block3d"
 
-_SOLVER_KEYS = ("scheme", "theta", "dt_max", "dt_min", "adaptive", "resolve_fronts", "front_steps", "rtol",
+_SOLVER_KEYS = ("scheme", "theta", "dt_max", "dt_min", "adaptive", "resolve_fronts", "accuracy", "front_steps", "rtol",
                 "friction_tol", "max_iter", "blas_threads", "max_steps")
 
 KEYS = {
