@@ -107,8 +107,14 @@ def check(
     config: BlockConfig,
     set_: SetOpt = None,
 ):
-    """Validate a configuration and print it resolved (every default filled in)."""
-    cfg = _load(config, set_)
+    """Validate a configuration (the 2D block, or the 3D block for ``[meta] model = "block3d"``) and print
+    it resolved (every default filled in)."""
+    from .block3d.cli import is_block3d
+    if is_block3d(config, set_):
+        from .block3d.config import load_config as load3d
+        cfg = load_or_exit(load3d, config, set_)
+    else:
+        cfg = _load(config, set_)
     typer.echo(cfg.to_toml())
 
 

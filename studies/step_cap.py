@@ -208,20 +208,22 @@ def figure(rows: list[dict], path: Path) -> Path:
 # ---------------------------------------------------------------------------
 
 #: the settings of the ensemble study: name -> overrides.  "survey" is the adaptive controller with
-#: no cap; "half" (Δt ≤ dt_front/2) and "rf" (Δt ≤ dt_front) are references; "graded_fs4" is the
-#: graded mesh of docs/results/speed_accuracy.md with a cap of 4 dt_front.
+#: no cap; "half" (Δt ≤ dt_front/2) and "rf" (Δt ≤ dt_front) are references; "graded_fs5" is the
+#: H/40 row of the converged rule (the graded mesh with a cap of 5 dt_front), "graded_fs4" the same
+#: mesh with 4 dt_front (docs/results/speed_accuracy.md, "A mesh graded in height").
 ENSEMBLE_SETTINGS = {
     "half": SURVEY + ["solver.front_steps=0.5"],
     "rf": SURVEY + ["solver.resolve_fronts=true"],
     "cap_0.03": SURVEY + ["solver.dt_max=0.03"],
     "graded_fs4": SURVEY + ["mesh.z_growth=1.3", "mesh.z_fine=0.2", "mesh.max_aspect=8.0", "solver.front_steps=4.0"],
+    "graded_fs5": SURVEY + ["mesh.z_growth=1.3", "mesh.z_fine=0.2", "mesh.max_aspect=8.0", "solver.front_steps=5.0"],
     "survey": list(SURVEY),
 }
 #: name: (mesh.element_size, loading.P_ext, geometry.L, bulk slips, reference, other settings).
 #: At H/40 the reference is rf: four members of four cycles at dt_front/2 are ≈ 1.9 M steps of the
 #: uniform mesh, and rf equals fixed Δt = dt_front/2 and dt_front/4 on the first slip there.
 ENSEMBLE_CASES = {
-    "h40_P0.006": (0.025, 0.006, 4.0, 4, "rf", ("graded_fs4", "survey")),
+    "h40_P0.006": (0.025, 0.006, 4.0, 4, "rf", ("graded_fs5", "graded_fs4", "survey")),
     "h20_P0.003": (0.05, 0.003, 4.0, 4, "half", ("cap_0.03", "survey")),
     "h20_P0.006": (0.05, 0.006, 4.0, 4, "half", ("cap_0.03", "survey")),
     "h20_P0.012": (0.05, 0.012, 4.0, 4, "half", ("cap_0.03", "survey")),

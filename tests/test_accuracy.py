@@ -23,8 +23,8 @@ def cfg_of(*sets):
     (0.1, 2.0, None, 1.0),         # H/10: the adaptive controller alone
     (0.0625, 0.03, None, 1.0),     # between H/10 and H/20: the H/20 row
     (0.05, 0.03, None, 1.0),       # H/20: a cap in time units
-    (0.025, 2.0, 4.0, 1.3),        # H/40: 4 dt_front on the graded mesh
-    (0.0125, 2.0, 4.0, 1.3),       # finer: the last row
+    (0.025, 2.0, 5.0, 1.3),        # H/40: 5 dt_front on the graded mesh
+    (0.0125, 2.0, 5.0, 1.3),       # finer: the last row
 ])
 def test_converged_follows_the_rule_by_element_size(es, dt_max, front_steps, z_growth):
     eff = accuracy.resolve(cfg_of(f"mesh.element_size={es}"))
@@ -67,7 +67,7 @@ def test_the_default_h40_mesh_is_graded_and_keeps_the_base():
     assert np.array_equal(conv.base_xcoord, unif.base_xcoord)
     cfg = cfg_of("geometry.L=1")
     line = accuracy.describe(cfg, accuracy.resolve(cfg))
-    assert "H/40 row" in line and "graded" in line and "4 dt_front" in line
+    assert "H/40 row" in line and "graded" in line and "5 dt_front" in line
 
 
 def test_converged_caps_every_step_at_h20():
@@ -119,7 +119,7 @@ def test_the_3d_block_takes_the_same_rule_without_a_graded_mesh():
     assert accuracy.resolve(c20).solver.dt_max == 0.03
     c40 = load3d("models/iwashita2023_3d.toml", base + ["mesh.element_size=0.025"])
     eff = accuracy.resolve(c40)
-    assert eff.solver.front_steps == 4.0 and not hasattr(eff.mesh, "z_growth")
+    assert eff.solver.front_steps == 5.0 and not hasattr(eff.mesh, "z_growth")
     line = accuracy.describe(c40, eff)
     assert line.startswith("accuracy: converged (H/40 row") and "graded" not in line
     survey = load3d("models/iwashita2023_3d.toml", base + ["solver.accuracy=survey"])

@@ -294,6 +294,17 @@ def test_cli_refuses_a_bad_3d_key_before_running(tmp_path):
     assert not (tmp_path / "x").exists()
 
 
+def test_check_validates_a_3d_config_and_prints_it_resolved():
+    import tomllib
+    from frictionfem.cli import app
+    r = CliRunner().invoke(app, ["check", str(MODEL), "--set", "geometry.W=1.5"])
+    assert r.exit_code == 0, r.output
+    cfg = tomllib.loads(r.output)
+    assert cfg["meta"]["model"] == "block3d" and cfg["geometry"]["W"] == 1.5 and "plane_strain" in cfg["geometry"]
+    r = CliRunner().invoke(app, ["check", str(MODEL), "--set", "geometry.W=0"])
+    assert r.exit_code == 2 and "geometry.W" in r.output
+
+
 def test_keys_doc_of_the_3d_model_is_current():
     from frictionfem.cli import app
     r = CliRunner().invoke(app, ["keys", "--model", "block3d"])

@@ -10,7 +10,7 @@ element size e         time step                                   mesh
 =====================  ==========================================  ===========================
 e > 0.075 (H/10)       adaptive, no cap                            as given
 0.0375 < e <= 0.075    adaptive, Δt <= 0.03 (H/20)                 as given
-e <= 0.0375 (H/40)     adaptive, Δt <= 4 dt_front                  graded in height, unless
+e <= 0.0375 (H/40)     adaptive, Δt <= 5 dt_front                  graded in height, unless
                                                                    ``mesh.z_growth`` is given
 =====================  ==========================================  ===========================
 
@@ -53,7 +53,7 @@ class Rule:
 RULE = (
     Rule(0.075, "H/10 row: adaptive steps, no cap"),
     Rule(0.0375, "H/20 row: adaptive steps, dt <= 0.03", dt_cap=0.03),
-    Rule(0.0, "H/40 row: adaptive steps, dt <= 4 dt_front, mesh graded in height", front_steps=4.0, graded=True),
+    Rule(0.0, "H/40 row: adaptive steps, dt <= 5 dt_front, mesh graded in height", front_steps=5.0, graded=True),
 )
 
 #: the measured bias of "survey" against the converged reference, L/H = 4, P_ext = 0.006:

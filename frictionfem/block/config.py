@@ -110,7 +110,7 @@ KEYS = {
                             "transit time), ~10x more steps: mu_M converged in the time step at P_ext = 0.006 "
                             "(H/20, H/40), not at H/20, P_ext = 0.012 (docs/results/speed_accuracy.md, 'A step cap in time units')"),
         "accuracy": S("converged", "implicit: 'converged' steps as finely as mu_M needs to be converged in the time "
-                      "step (a rule by element size: adaptive at >= H/10, dt <= 0.03 at H/20, dt <= 4 dt_front and a "
+                      "step (a rule by element size: adaptive at >= H/10, dt <= 0.03 at H/20, dt <= 5 dt_front and a "
                       "mesh graded in height at H/40; frictionfem.block.accuracy) or 'survey' (the adaptive controller "
                       "alone on the mesh as given: fewer steps, a measured bias of a few per cent, for exploring)",
                       ("converged", "survey")),

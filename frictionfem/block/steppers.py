@@ -199,7 +199,7 @@ class ImplicitStepper:
             self.dt_max = min(self.dt_max, self.dt_front)
             self.dt_min = min(self.dt_min, 0.5 * self.dt_max)
         if s.front_steps is not None and s.front_steps * self.dt_front < self.dt_max:
-            # a cap of a few dt_front: on a mesh graded in height, 4 dt_front kept every cycle's μ_M
+            # a cap of a few dt_front: on a mesh graded in height, 5 dt_front keeps μ_M converged
             # within 0.3 % of resolve_fronts at the reference point (docs/results/speed_accuracy.md,
             # "A mesh graded in height")
             self.dt_max = s.front_steps * self.dt_front
