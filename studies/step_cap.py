@@ -217,13 +217,16 @@ ENSEMBLE_SETTINGS = {
     "cap_0.03": SURVEY + ["solver.dt_max=0.03"],
     "graded_fs4": SURVEY + ["mesh.z_growth=1.3", "mesh.z_fine=0.2", "mesh.max_aspect=8.0", "solver.front_steps=4.0"],
     "graded_fs5": SURVEY + ["mesh.z_growth=1.3", "mesh.z_fine=0.2", "mesh.max_aspect=8.0", "solver.front_steps=5.0"],
+    "graded_half": SURVEY + ["mesh.z_growth=1.3", "mesh.z_fine=0.2", "mesh.max_aspect=8.0", "solver.front_steps=0.5"],
     "survey": list(SURVEY),
 }
 #: name: (mesh.element_size, loading.P_ext, geometry.L, bulk slips, reference, other settings).
-#: At H/40 the reference is rf: four members of four cycles at dt_front/2 are ≈ 1.9 M steps of the
-#: uniform mesh, and rf equals fixed Δt = dt_front/2 and dt_front/4 on the first slip there.
+#: At H/40 the reference is Δt ≤ dt_front/2 on the graded mesh of the converged rule ("graded_half"),
+#: so that it judges the time step of the default: four members of four cycles at dt_front/2 on the
+#: uniform mesh are ≈ 1.9 M steps of a 2.4× larger factor.  The graded mesh against the uniform one is
+#: the rf setting (uniform, Δt ≤ dt_front; on the first slip equal to fixed Δt = dt_front/2 and /4).
 ENSEMBLE_CASES = {
-    "h40_P0.006": (0.025, 0.006, 4.0, 4, "rf", ("graded_fs5", "graded_fs4", "survey")),
+    "h40_P0.006": (0.025, 0.006, 4.0, 4, "graded_half", ("graded_fs5", "graded_fs4", "survey", "rf")),
     "h20_P0.003": (0.05, 0.003, 4.0, 4, "half", ("cap_0.03", "survey")),
     "h20_P0.006": (0.05, 0.006, 4.0, 4, "half", ("cap_0.03", "survey")),
     "h20_P0.012": (0.05, 0.012, 4.0, 4, "half", ("cap_0.03", "survey")),
@@ -416,7 +419,7 @@ def ensemble_main(a) -> list[dict]:
         have = {(r["case"], r["setting"], r["member"]) for r in rows}
         todo = [w for w in wanted if (w[0], w[2], w[3]) not in have and (run_settings is None or w[2] in run_settings)]
         # longest first (the references), so the two workers finish together
-        todo.sort(key=lambda w: ({"rf": 0, "half": 1}.get(w[2], 2), -w[1][0] ** -2 * w[1][2]))
+        todo.sort(key=lambda w: (0 if w[2] == w[1][4] else 1, -w[1][0] ** -2 * w[1][2]))
         for row in Parallel(n_jobs=a.jobs, return_as="generator_unordered", verbose=0)(
                 delayed(run_member)(cn, c, sn, i, a.eps, a.out, a.force) for cn, c, sn, i in todo):
             rows.append(row)

@@ -167,6 +167,22 @@ def test_equal_static_and_kinetic_friction_give_mu_M_equal_mu_K():
     assert abs(h["ratio"][-1] - mu) <= 5e-3 * mu
 
 
+@pytest.mark.parametrize("P", [1e-3, 1e-4])
+def test_rigid_limit_mu_M_is_mu_S(P):
+    """The rigid limit: a short block (L = W/2 = H/4) at P_ext → 0 with the loading rate scaled with it
+    (V ∝ P_ext, so that the start-up wave and the viscous stresses stay the same fraction of the
+    friction) strains ever less before the whole base slips, and μ_M_first → μ_S.  With ν = 0: for ν > 0
+    the preload's Poisson spreading, held by the stuck base, leaves a lateral friction ∝ ν P_ext that uses
+    part of each node's friction cone at any P_ext (μ_M → 0.3755 at ν = 0.34), so the limit is taken
+    without it.  Measured: 0.3792 at P_ext = 1e-3, 0.3801 at 1e-4."""
+    mu_S = 0.38
+    cfg = _cfg(geometry={"L": 0.25, "W": 0.5}, mesh={"element_size": 0.125}, material={"nu": 0.0},
+               loading={"P_ext": P, "V": 2.83e-5 * P / 0.006, "ramp_time": 40.0})
+    s = simulate(cfg).summary
+    assert s["n_slip_events"] == 1
+    assert s["mu_M_first"] == pytest.approx(mu_S, rel=5e-3 if P <= 1e-4 else 2e-2)
+
+
 def test_a_bulk_slip_that_slides_on_to_steady_sliding_is_counted():
     """A short block at low pressure slides through its first bulk slip into steady sliding: the slip
     is counted as started (not ended), as in 2D, and its μ_M lies between μ_K and μ_S."""
