@@ -219,6 +219,32 @@ def test_symmetry_about_the_mid_width():
     assert worst <= 1e-9
 
 
+def _first_slip(cfg):
+    s = simulate(cfg).summary
+    assert s["n_slip_events"] >= 1
+    return s["mu_M_first"]
+
+
+def test_the_fast_phase_default_agrees_with_steps_of_half_dt_front():
+    """The fast phase (precursors and the bulk slip) against a reference with every step at most
+    dt_front/2 (``solver.front_steps = 0.5``): μ_M_first within 1 % (measured: 0.34703 against 0.34706)."""
+    geo, mesh = {"L": 1.0, "W": 1.0, "h": 0.25}, {"element_size": 0.25}
+    default = _first_slip(_cfg(geometry=geo, mesh=mesh))
+    ref = _first_slip(_cfg(geometry=geo, mesh=mesh, solver={"front_steps": 0.5}))
+    assert default == pytest.approx(ref, rel=1e-2)
+
+
+@pytest.mark.slow
+def test_the_reference_model_default_agrees_with_steps_of_half_dt_front():
+    """The same at the shipped 3D model (H/10, L/H = 1, W/H = 2, P_ext = 0.006, its loading): the first
+    bulk slip's μ_M within 1 % of the run with every step at most dt_front/2."""
+    from frictionfem.block3d.config import load_config
+    sets = ["loading.n_slip_events=1", "output.vtk=false", "output.plots=false"]
+    default = _first_slip(load_config(MODEL, sets))
+    ref = _first_slip(load_config(MODEL, sets + ["solver.front_steps=0.5"]))
+    assert default == pytest.approx(ref, rel=1e-2)
+
+
 def _plane_strain_pair(es, dt=0.1, **extra):
     """μ_M_first of the 3D block under plane strain and of the 2D block with the d = 3 viscous form,
     same mesh (the 3D one two elements wide), parameters and fixed steps."""
