@@ -63,6 +63,23 @@ def test_patch_uniform_pressure_on_a_frictionless_base():
     assert ops.trib.sum() == pytest.approx(1.5, rel=1e-12)
 
 
+@pytest.mark.parametrize("grid", ["equal boxes", "unequal boxes"])
+def test_equal_box_assembly_equals_skfem(grid):
+    """K and C scattered from one box's element matrices equal scikit-fem's element-by-element
+    assembly to round-off (and a grid of unequal boxes takes scikit-fem's path)."""
+    from skfem import Basis, ElementHex1, ElementVector, MeshHex, asm
+    from skfem.models.elasticity import linear_elasticity
+    from frictionfem.block3d.operators import elasticity_matrices
+    x = np.linspace(0.0, 2.0, 7) if grid == "equal boxes" else np.array([0.0, 0.2, 0.5, 1.0, 1.6, 2.0])
+    mesh = MeshHex.init_tensor(x, np.linspace(0.0, 1.0, 4), np.linspace(0.0, 1.0, 5))
+    basis = Basis(mesh, ElementVector(ElementHex1()))
+    pairs = [(0.79, 0.37), (0.47, 1.41)]
+    for A, (lam, mu) in zip(elasticity_matrices(mesh, basis, pairs), pairs):
+        ref = asm(linear_elasticity(lam, mu), basis).tocsr()
+        assert A.shape == ref.shape
+        assert abs(A - ref).max() <= 1e-13 * abs(ref).max()
+
+
 def test_viscous_pair_is_the_three_dimensional_deviator():
     """C is the elasticity operator of (λ_v, μ_v) = (η2 − (2/3)η1, η1), and of (η2, η1) for "full"."""
     cfg = _cfg(mesh={"element_size": 0.5}, geometry={"W": 1.0}, material={"eta1": 1.2, "eta2": 0.9})

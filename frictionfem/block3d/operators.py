@@ -121,6 +121,51 @@ def mesh_divisions_3d(L: float, W: float, H: float, element_size: float) -> tupl
     return nx, ny, nz
 
 
+def elasticity_matrices(mesh, basis, pairs) -> list:
+    """The linear-elasticity stiffness ∫ (2μ ε(u):ε(v) + λ (∇·u)(∇·v)) for each Lamé pair of ``pairs``.
+
+    The block's mesh is a tensor grid of equal boxes, so every element has the same element matrices:
+    they are computed once, with scikit-fem on a one-element mesh of that box, for the two parts
+    (the λ part ∫ (∇·u)(∇·v) and the μ part ∫ 2 ε(u):ε(v)), and scattered; each matrix of ``pairs`` is
+    then their combination.  On any other mesh (boxes not all equal, or numbered differently) it falls
+    back to ``skfem.asm`` element by element.  The two agree to round-off
+    (``tests/test_block3d.py::test_equal_box_assembly_equals_skfem``).
+
+    Parameters
+    ----------
+    mesh : skfem.MeshHex
+        the block's mesh.
+    basis : skfem.Basis
+        its vector basis (``ElementVector(ElementHex1())``).
+    pairs : sequence of (float, float)
+        (λ, μ) pairs.
+
+    Returns
+    -------
+    list of scipy.sparse.csr_matrix
+        one matrix per pair.
+    """
+    t, pts = mesh.t, mesh.p
+    corners = pts[:, t] - pts[:, t[:1]]                        # (3, 8, nel): each element's shape
+    if t.shape[1] and np.allclose(corners, corners[:, :, :1], rtol=0.0, atol=1e-12 * np.ptp(pts)):
+        box = MeshHex(corners[:, :, 0] + pts[:, t[0, 0]][:, None], np.arange(8)[:, None])
+        b1 = Basis(box, basis.elem, quadrature=(basis.X, basis.W))
+        d1 = b1.element_dofs[:, 0]
+        parts = [asm(linear_elasticity(1.0, 0.0), b1).toarray()[np.ix_(d1, d1)],
+                 asm(linear_elasticity(0.0, 1.0), b1).toarray()[np.ix_(d1, d1)]]
+        dofs = basis.element_dofs                              # (24, nel)
+        rows = np.repeat(dofs, dofs.shape[0], axis=0).ravel(order="F")
+        cols = np.tile(dofs, (dofs.shape[0], 1)).ravel(order="F")
+        n, nel = basis.N, dofs.shape[1]
+        out = []
+        for lam, mu in pairs:
+            ke = lam * parts[0] + mu * parts[1]
+            data = np.tile(ke.ravel(), nel)
+            out.append(sp.csr_matrix((data, (rows, cols)), shape=(n, n)))
+        return out
+    return [asm(linear_elasticity(lam, mu), basis).tocsr() for lam, mu in pairs]
+
+
 def build_operators(cfg) -> Block3DOperators:
     """Assemble the 3D block's operators.
 
@@ -147,8 +192,7 @@ def build_operators(cfg) -> Block3DOperators:
     basis = Basis(mesh, ElementVector(ElementHex1()))
     lam, mu = elastic_lame(mat.E, mat.nu, "strain")     # the 3D pair (plane strain's is the 3D one)
     lam_v, mu_v = viscous_lame(mat.eta1, mat.eta2, mat.viscous_form, dim=3)
-    K = asm(linear_elasticity(lam, mu), basis).tocsr()
-    C = asm(linear_elasticity(lam_v, mu_v), basis).tocsr()
+    K, C = elasticity_matrices(mesh, basis, [(lam, mu), (lam_v, mu_v)])
     m = lumped_mass(basis, mat.rho)
     f_top, trib_all = unit_face_loads(mesh, basis, vertical=2)
 
