@@ -3,14 +3,16 @@
 Run with ParaView's batch interpreter (not plain ``python``)::
 
     xvfb-run -a pvbatch studies/render_paraview.py RUN_DIR \
-        [--out PNG] [--array von_mises] [--warp displacement] [--scale 100]
+        [--out PNG] [--array von_mises] [--warp displacement] [--scale 100] [--view 2d|3d|base] [--time T]
 
 The script opens ``RUN_DIR/fields.pvd``, goes to its last time step, warps
 the mesh by the displacement vector (``--warp``, times ``--scale``; pass
 ``--warp none`` to skip), colours it by a point or cell array (``--array``;
 vectors are coloured by magnitude) with a colour bar, draws the undeformed
 outline in grey for reference and saves a 1600x600 PNG (default
-``RUN_DIR/plots/paraview_last.png``).
+``RUN_DIR/plots/paraview_last.png``).  ``--view 3d`` and ``--view base`` frame a 3D run (hexahedra)
+obliquely or from below (its base, with ``--array slip_rate`` or ``base_state``); ``--time T`` takes
+the snapshot nearest to T instead of the last.
 """
 
 import argparse
@@ -38,6 +40,11 @@ def parse_args(argv):
                     help="warp scale factor (default 100)")
     ap.add_argument("--pvd", default="fields.pvd",
                     help="collection file inside RUN_DIR (default fields.pvd)")
+    ap.add_argument("--view", choices=("2d", "3d", "base"), default="2d",
+                    help="2d: the x-z plane of a 2D run (default); 3d: a 3D run seen obliquely from the "
+                         "trailing side; base: a 3D run's base (z = 0) seen from below")
+    ap.add_argument("--time", default="last",
+                    help="the snapshot: 'last' (default) or a time, the nearest snapshot is taken")
     ap.add_argument("--size", type=int, nargs=2, default=(1600, 600),
                     metavar=("W", "H"), help="image size in pixels (default 1600 600)")
     return ap.parse_args(argv)
@@ -63,6 +70,12 @@ def main(argv):
     reader.UpdatePipelineInformation()
     times = list(reader.TimestepValues) if reader.TimestepValues else [0.0]
     t_last = times[-1]
+    if args.time != "last":
+        try:
+            want = float(args.time)
+        except ValueError:
+            sys.exit(f"error: --time must be 'last' or a number, got {args.time!r}")
+        t_last = min(times, key=lambda t: abs(t - want))
 
     scene = GetAnimationScene()
     scene.UpdateAnimationUsingDataTimeSteps()
@@ -131,6 +144,11 @@ def main(argv):
         print(f"  colouring by {assoc.lower()} array '{args.array}' ({ncomp} component(s)), "
               f"range {lut.RGBPoints[0]:.4g} .. {lut.RGBPoints[-4]:.4g}")
 
+    if args.view != "2d":
+        _camera_3d(view, reader, args.view)
+        _title_and_save(view, shown, reader, args, t_last, out)
+        return
+
     # 2-D camera looking at the x-z plane (the mesh lies in the VTK x-y plane)
     view.InteractionMode = "2D"
     view.CameraViewUp = [0.0, 1.0, 0.0]
@@ -150,6 +168,28 @@ def main(argv):
     view.CameraParallelProjection = 1
     view.CameraParallelScale = 1.2 * half_h
 
+    _title_and_save(view, shown, reader, args, t_last, out)
+
+
+def _camera_3d(view, reader, which):
+    """A perspective camera on a 3D block (x along the push, z up): ``3d`` from the trailing side,
+    above and to the front; ``base`` from below, x up the image."""
+    b = reader.GetDataInformation().GetBounds()
+    c = [0.5 * (b[0] + b[1]), 0.5 * (b[2] + b[3]), 0.5 * (b[4] + b[5])]
+    size = max(b[1] - b[0], b[3] - b[2], b[5] - b[4], 1e-12)
+    view.InteractionMode = "3D"
+    view.CameraParallelProjection = 0
+    view.CameraFocalPoint = c
+    if which == "base":
+        view.CameraPosition = [c[0], c[1], b[4] - 2.2 * size]
+        view.CameraViewUp = [1.0, 0.0, 0.0]
+    else:
+        view.CameraPosition = [c[0] - 1.6 * size, c[1] - 1.9 * size, c[2] + 1.3 * size]
+        view.CameraViewUp = [0.0, 0.0, 1.0]
+    view.OrientationAxesVisibility = 1
+
+
+def _title_and_save(view, shown, reader, args, t_last, out):
     text = Text(registrationName="title")
     warp_txt = f", warp '{args.warp}' x{args.scale:g}" if shown is not reader else ""
     text.Text = f"t = {t_last:.6g}{warp_txt}"
