@@ -128,7 +128,7 @@ class Observer3D:
         self.n_steps = 0
         self.new_events: list[str] = []
         self.v_threshold = SLIP_THRESHOLD * cfg.loading.V
-        #: smallest growth of a catalogued precursor: two element areas (2D: two element lengths)
+        #: the smallest growth of a catalogued precursor, two element areas (two element lengths in 2D)
         self.min_precursor_area = 2.0 * (ops.L / ops.nx) * (ops.W / ops.ny)
         self._ep: dict | None = None        # the open precursor episode
         self._un_prev = np.zeros(self.nb, dtype=bool)
