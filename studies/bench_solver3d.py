@@ -1,5 +1,6 @@
 """Which sparse direct solver factorises and solves the 3D block's step matrix fastest, and in how much
 memory: SuperLU (``scipy.sparse.linalg.splu``, as :class:`frictionfem.block3d.operators.SparseFactor`
+(backend "superlu")
 calls it, and with COLAMD), CHOLMOD through ``cholespy`` and through scikit-sparse, and MKL PARDISO
 through ``pypardiso``, on blocks 4×1×1 and 1×2×1 at H/5, H/10 and H/20 (docs/results/solvers_3d.md).
 
@@ -67,7 +68,7 @@ DTS = (0.015, 1.5)
 #: solver label -> (module to import, pip hint, what it is)
 SOLVERS = {
     "splu_package": ("scipy", "scipy",
-                     "the package's SparseFactor: splu, MMD_AT_PLUS_A, diag_pivot_thresh=0, SymmetricMode"),
+                     "SparseFactor(backend='superlu'): splu, MMD_AT_PLUS_A, diag_pivot_thresh=0, SymmetricMode"),
     "splu_colamd": ("scipy", "scipy", "splu, COLAMD ordering (scipy's default)"),
     "cholespy": ("cholespy", "pip install cholespy", "CHOLMOD (bundled, reference BLAS), CholeskySolverD"),
     "pardiso": ("pypardiso", "pip install pypardiso", "MKL PARDISO, mtype=2 (real SPD), upper triangle"),
@@ -166,8 +167,8 @@ def _factor(A, solver: str):
     """(solve1, solveB, info) of one solver; solveB takes an (n, k) array."""
     info = {}
     if solver == "splu_package":
-        from frictionfem.block3d.operators import factorise_sparse
-        f = factorise_sparse(A)
+        from frictionfem.block3d.operators import SparseFactor
+        f = SparseFactor(A, "superlu")
         info["factor_nnz"] = int(f.lu.L.nnz + f.lu.U.nnz)
         return f.solve, f.solve, info
     if solver == "splu_colamd":

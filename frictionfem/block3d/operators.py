@@ -252,24 +252,49 @@ def cell_stress(ops: Block3DOperators, u: np.ndarray, v: np.ndarray | None = Non
 
 
 class SparseFactor:
-    """Sparse direct factor of a symmetric positive definite step matrix (SuperLU, ``scipy.sparse.linalg.splu``,
-    with a minimum-degree ordering of AᵀA + A): what a 3D mesh needs, where a banded factor's
-    band grows with the cross-section.
+    """Sparse direct factor of the symmetric positive definite step matrix: what a 3D mesh needs, where a
+    banded factor's band grows with the cross-section.
+
+    ``backend = "cholmod"`` (the default): the supernodal Cholesky factor of CHOLMOD through ``cholespy``
+    (a self-contained wheel), whose solves are 2.4× faster than SuperLU's at L/H = 4, H/10 (8.3 against
+    20 ms; 64 right-hand sides 4.3×) and whose factor takes a quarter of SuperLU's memory at H/20
+    (docs/results/solvers_3d.md).  ``"superlu"``: ``scipy.sparse.linalg.splu`` with a minimum-degree
+    ordering of AᵀA + A and diagonal pivots, taken when CHOLMOD refuses the matrix (not positive definite).
 
     Parameters
     ----------
     A : scipy.sparse matrix
-        the square matrix to factorise (converted to CSC).
+        the square matrix to factorise.
+    backend : str
+        ``"cholmod"`` or ``"superlu"``.
     """
 
-    def __init__(self, A: sp.spmatrix):
+    def __init__(self, A: sp.spmatrix, backend: str = "cholmod"):
+        if backend not in ("cholmod", "superlu"):
+            raise ValueError(f"backend must be 'cholmod' or 'superlu', got {backend!r}")
+        A = sp.csc_matrix(A)
+        self.n = A.shape[0]
+        self.backend = backend
+        if backend == "cholmod":
+            from cholespy import CholeskySolverD, MatrixType
+            try:
+                self._chol = CholeskySolverD(self.n, A.indptr.astype(np.int32), A.indices.astype(np.int32),
+                                             np.ascontiguousarray(A.data, dtype=np.float64), MatrixType.CSC)
+                return
+            except (ValueError, RuntimeError):
+                self.backend = "superlu"
         import scipy.sparse.linalg as spla
-        self.lu = spla.splu(sp.csc_matrix(A), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                            options={"SymmetricMode": True})
+        self.lu = spla.splu(A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
 
     def solve(self, b: np.ndarray) -> np.ndarray:
         """Solve A x = b; ``b`` of shape (n,) or (n, k) (many columns at once), x the same shape."""
-        return self.lu.solve(np.asarray(b, dtype=np.float64))
+        b = np.asarray(b, dtype=np.float64)
+        if self.backend == "superlu":
+            return self.lu.solve(b)
+        b = np.ascontiguousarray(b)
+        x = np.empty_like(b)
+        self._chol.solve(b, x)
+        return x
 
 
 def factorise_sparse(A: sp.spmatrix) -> SparseFactor:
