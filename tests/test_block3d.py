@@ -80,6 +80,28 @@ def test_equal_box_assembly_equals_skfem(grid):
         assert abs(A - ref).max() <= 1e-13 * abs(ref).max()
 
 
+def test_sparse_factor_solves_the_step_matrix_with_either_backend():
+    """CHOLMOD (the default) and SuperLU solve an SPD step matrix of the block to round-off, one
+    right-hand side or many; a matrix that is not positive definite falls back to SuperLU."""
+    from frictionfem.block3d.operators import SparseFactor
+    ops = build_operators(_cfg(geometry={"L": 1.0, "W": 0.5}, mesh={"element_size": 0.25}))
+    import scipy.sparse as sp
+    A = (ops.K * 0.01 + ops.C * 0.1 + sp.diags(ops.m)).tocsc()
+    rng = np.random.default_rng(0)
+    b, B = rng.standard_normal(A.shape[0]), rng.standard_normal((A.shape[0], 5))
+    for backend in ("cholmod", "superlu"):
+        f = SparseFactor(A, backend)
+        assert f.backend == backend
+        for rhs in (b, B, np.asfortranarray(B)):
+            x = f.solve(rhs)
+            assert x.shape == rhs.shape
+            assert np.abs(A @ x - rhs).max() <= 1e-12 * np.abs(rhs).max()
+    f = SparseFactor(-A)
+    assert f.backend == "superlu" and np.abs(-A @ f.solve(b) - b).max() <= 1e-12 * np.abs(b).max()
+    with pytest.raises(ValueError, match="backend"):
+        SparseFactor(A, "pardiso")
+
+
 def test_viscous_pair_is_the_three_dimensional_deviator():
     """C is the elasticity operator of (λ_v, μ_v) = (η2 − (2/3)η1, η1), and of (η2, η1) for "full"."""
     cfg = _cfg(mesh={"element_size": 0.5}, geometry={"W": 1.0}, material={"eta1": 1.2, "eta2": 0.9})
