@@ -59,7 +59,7 @@ RULE = (
 #: the measured bias of "survey" against the converged reference, L/H = 4, P_ext = 0.006:
 #: (element size, first cycle, later cycles pooled), in per cent
 SURVEY_BIAS = (
-    (0.1, "-0.1 %", "+0.4 %"),
+    (0.1, "-0.9 %", "+0.6 %"),
     (0.05, "-3.0 %", "+2.0 %"),
     (0.025, "+3.4 %", "-1.0 %"),
 )
