@@ -60,7 +60,7 @@ RULE = (
 #: (element size, first cycle, later cycles pooled), in per cent
 SURVEY_BIAS = (
     (0.1, "-0.9 %", "+0.6 %"),
-    (0.05, "-3.0 %", "+2.0 %"),
+    (0.05, "-3.0 %", "+3.7 %"),
     (0.025, "+3.3 %", "-0.4 %"),
 )
 
