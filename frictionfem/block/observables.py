@@ -89,6 +89,16 @@ class Cycle:
     ell_hist: list = field(default_factory=list)
 
 
+def add_step_work(W: dict, s) -> None:
+    """Add a step's work in (rod, top pressure) and its dissipation (viscous, friction, numerical) to
+    the running budget ``W`` (keys rod, top, viscous, friction, numerical)."""
+    W["rod"] += s.dW_rod
+    W["top"] += s.dW_top
+    W["viscous"] += s.dD_visc
+    W["friction"] += s.dD_fric
+    W["numerical"] += s.dD_num
+
+
 class Observer:
     """Accumulates the observables of one run (see the module docstring)."""
 
@@ -180,12 +190,7 @@ class Observer:
     def _balance(self, s) -> float:
         """Add the step's work and dissipation to the energy budget; returns the force residual of the
         step's x-momentum balance (and keeps its largest magnitude)."""
-        W = self.W
-        W["rod"] += s.dW_rod
-        W["top"] += s.dW_top
-        W["viscous"] += s.dD_visc
-        W["friction"] += s.dD_fric
-        W["numerical"] += s.dD_num
+        add_step_work(self.W, s)
         dt = s.t - self._prev_t
         dmom = (s.momentum_x - self._prev_mom) / dt if dt > 0 else 0.0
         ex = s.extra

@@ -299,10 +299,7 @@ def _run_steps(stepper, obs, ops, cfg, writer, progress: bool):
                 writer.write(s.t, ops.points, ops.cells, point_data=_snapshot_fields(ops, cfg, s))
         clock["t_out"] += time.perf_counter() - t1
         if bar is not None:
-            if "bulk_end" in obs.new_events:
-                bar.update(1)
-            if s.step % 25 == 0 or obs.new_events:
-                bar.set_postfix_str(f"t={s.t:.1f} U={s.U:.3e} F_T/F_N={s.F_T / obs.F_N:.3f} dt={s.dt:.1e}")
+            update_bar(bar, obs, s)
 
     try:
         last, reason, t_obs = run_steps(stepper, obs, cfg, on_step, _cycle_start_U)
@@ -310,6 +307,15 @@ def _run_steps(stepper, obs, ops, cfg, writer, progress: bool):
         if bar is not None:
             bar.close()
     return last, reason, t_obs, clock["t_out"]
+
+
+def update_bar(bar, obs, s) -> None:
+    """Advance a run's progress bar (tqdm, one tick per bulk slip ended) and show t, U, F_T/F_N and Δt
+    every 25 steps and at every event."""
+    if "bulk_end" in obs.new_events:
+        bar.update(1)
+    if s.step % 25 == 0 or obs.new_events:
+        bar.set_postfix_str(f"t={s.t:.1f} U={s.U:.3e} F_T/F_N={s.F_T / obs.F_N:.3f} dt={s.dt:.1e}")
 
 
 def _cycle_start_U(obs) -> float:

@@ -67,7 +67,7 @@ import math
 
 import numpy as np
 
-from ..block.observables import Observer as _Observer2D
+from ..block.observables import Observer as _Observer2D, add_step_work
 
 __all__ = ["Observer3D", "HISTORY_COLUMNS", "PRECURSOR_COLUMNS", "SLIP_THRESHOLD", "STUCK", "SLIPPING", "LIFTED"]
 
@@ -221,12 +221,7 @@ class Observer3D:
     def _balance(self, s) -> float:
         """Add the step's work and dissipation to the budget; returns its x-force residual (and keeps
         the largest magnitude)."""
-        W = self.W
-        W["rod"] += s.dW_rod
-        W["top"] += s.dW_top
-        W["viscous"] += s.dD_visc
-        W["friction"] += s.dD_fric
-        W["numerical"] += s.dD_num
+        add_step_work(self.W, s)
         f_x = float(np.sum(np.asarray(s.f_base)[:self.nb]))     # [f_x; f_y] per node: the x-components
         ex = s.extra
         if "momentum_rate" in ex:

@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from ..block.accuracy import record as accuracy_record
-from ..block.run import open_run, run_steps, snapshot_due, write_history
+from ..block.run import open_run, run_steps, snapshot_due, update_bar, write_history
 from ..result import Result
 # Observer3D, HISTORY_COLUMNS and SLIP_THRESHOLD live in .observables; imported here for the callers
 # that take them from this module
@@ -124,10 +124,7 @@ def simulate(config, out=None, force: bool = False, progress: bool = False) -> R
                 writer.write(s.t, ops.points, cells, _fields(ops, obs, s))
             clock["t_out"] += time.perf_counter() - t1
         if bar is not None:
-            if "bulk_end" in obs.new_events:
-                bar.update(1)
-            if s.step % 25 == 0 or obs.new_events:
-                bar.set_postfix_str(f"t={s.t:.1f} U={s.U:.3e} F_T/F_N={s.F_T / obs.F_N:.3f} dt={s.dt:.1e}")
+            update_bar(bar, obs, s)
 
     # the steady-sliding rule measures the loading from U = 0 (this observer keeps no cycle starts)
     try:
