@@ -199,9 +199,8 @@ class ImplicitStepper:
             self.dt_max = min(self.dt_max, self.dt_front)
             self.dt_min = min(self.dt_min, 0.5 * self.dt_max)
         if s.front_steps is not None and s.front_steps * self.dt_front < self.dt_max:
-            # a cap of a few dt_front: on a mesh graded in height, 5 dt_front keeps μ_M converged
-            # within 0.3 % of resolve_fronts at the reference point (docs/results/speed_accuracy.md,
-            # "A mesh graded in height")
+            # a cap of a few dt_front: on a mesh graded in height, 5 dt_front keeps μ_M converged in
+            # distribution at the reference point (docs/results/speed_accuracy.md, "Converged by default")
             self.dt_max = s.front_steps * self.dt_front
             self.dt_min = min(self.dt_min, 0.5 * self.dt_max)
         # seconds: factorisation and condensation per ladder level, back-substitutions, the
