@@ -52,6 +52,12 @@ appends its size, perturbation and seed), so a rerun skips points whose ``summar
 ``ensemble.json``) exists and retries failed or unfinished ones (an unfinished ensemble keeps its
 finished members).
 
+Committed results resume a sweep on another machine: ``resume_from`` (CLI ``--resume-from CSV``, repeatable)
+names earlier ``results.csv`` files (e.g. the small CSV files under ``docs/results/data/``); a point whose hash
+has a row with ``status = ok`` there is taken as finished (the row is copied into ``results.csv``, not rerun).
+The hash covers the point's whole resolved configuration, so a row counts only for exactly the same
+configuration: a changed key or a changed default of the model reruns the point.
+
 Python API::
 
     from frictionfem.sweep import load_sweep, run_sweep
@@ -599,6 +605,7 @@ class SweepResult:
     n_ok: int
     n_failed: int
     wall_time_s: float
+    n_from_csv: int = 0
 
     @property
     def results_csv(self) -> Path:
@@ -606,8 +613,32 @@ class SweepResult:
         return self.out / "results.csv"
 
 
+def rows_from_csv(sw: Sweep, paths) -> dict[str, dict]:
+    """The finished rows (``status = ok``) of earlier ``results.csv`` files whose hash is a point of ``sw``,
+    keyed by hash (a later file wins over an earlier one).
+
+    Raises
+    ------
+    ConfigError
+        when a file does not exist or has no ``hash`` and ``status`` columns.
+    """
+    hashes = {p.hash for p in sw.points}
+    found: dict[str, dict] = {}
+    for path in paths:
+        path = Path(path)
+        if not path.is_file():
+            raise ConfigError(f"resume_from: {path} is not a file (a results.csv of an earlier run of this sweep)")
+        rows = read_results(path)
+        if rows and not {"hash", "status"} <= set(rows[0]):
+            raise ConfigError(f"resume_from: {path} has no 'hash' and 'status' columns; is it a sweep's results.csv?")
+        for r in rows:
+            if r.get("status") == "ok" and r.get("hash") in hashes:
+                found[r["hash"]] = r
+    return found
+
+
 def run_sweep(sweep: Sweep | str | Path, jobs: int = 1, scheduler: str | None = None, out: str | Path | None = None,
-              progress: bool = True) -> SweepResult:
+              progress: bool = True, resume_from=()) -> SweepResult:
     """Run every unfinished point of a sweep; finished points (summary.json present) are skipped.
 
     ``jobs`` > 1 runs points in parallel with joblib (loky processes); ``scheduler`` (an address such
@@ -626,6 +657,9 @@ def run_sweep(sweep: Sweep | str | Path, jobs: int = 1, scheduler: str | None = 
         sweep folder; default the sweep's ``out``.
     progress : bool
         show a progress bar of the points.
+    resume_from : sequence of paths
+        earlier ``results.csv`` files: a point with an ``ok`` row of the same hash there counts as finished
+        (:func:`rows_from_csv`); its folder's own result wins when it has one.
 
     Returns
     -------
@@ -652,7 +686,13 @@ def run_sweep(sweep: Sweep | str | Path, jobs: int = 1, scheduler: str | None = 
     (outd / "points").mkdir(parents=True, exist_ok=True)
     rundir.write_json_atomic(outd / "sweep.json", sw.to_dict())
     t0 = time.perf_counter()
+    seeded = rows_from_csv(sw, resume_from) if resume_from else {}
     rows = {p.hash: point_row(sw, p, outd) for p in sw.points}
+    n_csv = 0
+    for p in sw.points:
+        if rows[p.hash]["status"] != "ok" and p.hash in seeded:
+            rows[p.hash] = {**seeded[p.hash], **p.params}
+            n_csv += 1
     todo = [p for p in sw.points if rows[p.hash]["status"] != "ok"]
     n_skip = len(sw.points) - len(todo)
     csv_path = outd / "results.csv"
@@ -717,7 +757,7 @@ def run_sweep(sweep: Sweep | str | Path, jobs: int = 1, scheduler: str | None = 
     final = [rows[p.hash] for p in sw.points]
     return SweepResult(out=outd, rows=final, n_run=len(tasks), n_skipped=n_skip,
                        n_ok=sum(r["status"] == "ok" for r in final), n_failed=sum(r["status"] == "failed" for r in final),
-                       wall_time_s=time.perf_counter() - t0)
+                       wall_time_s=time.perf_counter() - t0, n_from_csv=n_csv)
 
 
 def _mark_failed(rd: Path, err: str) -> None:

@@ -36,6 +36,9 @@ def sweep_command(
                                        help="Sweep folder (default: 'out' of the sweep file, else "
                                             "runs/sweeps/<sweep name>)."),
     quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
+    resume_from: Optional[list[Path]] = typer.Option(None, "--resume-from",
+                                                     help="An earlier results.csv (repeatable): its ok rows of the "
+                                                          "same configuration count as finished points."),
 ):
     """Run every unfinished point of a sweep; finished points are skipped, failed ones retried."""
     from .sweep import load_sweep, run_sweep
@@ -58,13 +61,13 @@ def sweep_command(
             typer.echo(f"ensemble: {n} runs a point (perturbation {eps:g} of the top pressure per node, seed {seed}); "
                        "results.csv holds the means and <column>_mean/_std/_sem/_min/_max")
     try:
-        res = run_sweep(sw, jobs=jobs, scheduler=scheduler, progress=not quiet)
+        res = run_sweep(sw, jobs=jobs, scheduler=scheduler, progress=not quiet, resume_from=resume_from if isinstance(resume_from, (list, tuple)) else ())
     except ConfigError as e:
         raise _err(str(e))
     except OSError as e:  # e.g. dask scheduler unreachable
         raise _err(f"{type(e).__name__}: {e}")
     typer.echo(f"results: {res.results_csv} ({res.n_ok} ok, {res.n_failed} failed, {res.n_skipped} skipped as "
-               f"already done; {res.wall_time_s:.1f} s)")
+               f"already done, {res.n_from_csv} of them from --resume-from; {res.wall_time_s:.1f} s)")
     for r in res.rows:
         if r["status"] == "failed":
             typer.secho(f"failed {r['hash']}: {r['error']}", fg=typer.colors.RED, err=True)

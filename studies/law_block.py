@@ -96,14 +96,16 @@ def check_loads(sweep) -> None:
 
 
 def add_ell_c_1d(rows) -> None:
-    """Add ``ell_c_1d``: the 1D sheet's linear-theory ell_c (after-slip state) at each row's L and P_ext,
+    """Add ``ell_c_1d``: the 1D sheet's linear-theory ell_c (after-slip state) at each row's L, H and P_ext,
     a front length that depends on the parameters only (``--ell ell_c_1d``)."""
     from frictionfem.oned import theory
     from frictionfem.oned.config import load_config
     for r in rows:
         try:
             L, P = float(r["L"]), float(r["P_ext"])
-            cfg = load_config(ONED_MODEL, [f"geometry.L={L!r}", f"loading.P_ext={P!r}"])
+            H = float(r.get("H", r.get("geometry.H", 1.0)))
+            H = H if math.isfinite(H) else 1.0
+            cfg = load_config(ONED_MODEL, [f"geometry.L={L!r}", f"loading.P_ext={P!r}", f"geometry.H={H!r}"])
             pr = dict(theory.params_from_config(cfg), initial_stress="kinetic")
             r["ell_c_1d"] = float(theory.ell_c(P, L, pr))
         except Exception:  # noqa: BLE001 - a row the theory cannot take keeps NaN (outside every range)
@@ -408,7 +410,9 @@ def main(argv=None):
     ap.add_argument("--out", type=Path, required=True, help="sweep and study folder")
     ap.add_argument("--sweep", type=Path, default=SWEEP, help=f"sweep TOML (default {SWEEP.relative_to(ROOT)})")
     ap.add_argument("--quick", action="store_true", help="a small check: H/8, V = 1e-4, L/H = 2 and 4, 4 loads, 4 slips")
-    ap.add_argument("--results", type=Path, default=None, help="analyse an existing results.csv instead of running")
+    ap.add_argument("--results", type=Path, default=None,
+                    help="analyse an existing results.csv instead of running; a folder (docs/results/data): the "
+                         "whole report from the study's committed CSV files (studies/law_block_report.py)")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--no-oned", action="store_true", help="leave out the 1D sheet on the figure")
     ap.add_argument("--ell", default="ell_c_1d",
@@ -423,6 +427,10 @@ def main(argv=None):
                     help="draw another grid's results.csv on the figure (open squares, same colour per L), "
                          "e.g. the H/10 study's; repeatable")
     a = ap.parse_args(argv)
+    if a.results is not None and a.results.is_dir():
+        # the committed study files (docs/results/data): the whole report (studies/law_block_report.py)
+        import law_block_report
+        return law_block_report.main(["--data", str(a.results), "--out", str(a.out)])
     for path_label in a.compare or []:
         if not Path(path_label.partition(":")[0]).is_file():
             ap.error(f"--compare: no such results file: {path_label.partition(':')[0]}")

@@ -102,6 +102,36 @@ def test_rigid_limit_mu_M_is_mu_S():
     assert abs(s["mu_M_first"] - 0.38) <= 0.02 * 0.38
 
 
+def test_a_cut_of_the_step_at_the_start_of_the_push_leaves_no_spike_in_F_T():
+    """A short block at H/10: at the start of the push the step control cuts Δt from 2 to 1e-6 (by 2e6)
+    in one go.  The velocity the long step left at the rod differs from the push programme's by O(Δt²);
+    divided by the new step it was an inertial force of the rod's own nodes of 0.93 F_N (F_T/F_N = 1.036,
+    far above μ_S = 0.38, recorded as μ_M_first).  F_T is the force of the block's stresses on the rod:
+    before the first bulk slip it stays below μ_S F_N, and the x-momentum balance (which leaves the
+    rod's nodes out as F_T leaves out their inertia) closes at every step."""
+    from frictionfem.block.steppers import ImplicitStepper, Loading
+    from frictionfem.block.accuracy import resolve
+    cfg = resolve(cfg_of("geometry.L=0.5", "loading.P_ext=0.00723", "mesh.element_size=0.1"))
+    ops = build_operators(cfg)
+    st = ImplicitStepper(ops, cfg, Loading.from_config(cfg))
+    FN = st.normal_load()
+    ratio, dt, bal = [], [], []
+    for s in st.run(t_end=60.0):
+        ratio.append(s.F_T / FN)
+        dt.append(s.dt)
+        bal.append(abs(s.F_T + float(np.sum(s.f_base)) - s.extra["momentum_rate"]))
+    assert min(dt) <= 1e-5 * max(dt)                    # the cut happened
+    assert max(ratio) <= cfg.friction.mu_S
+    assert max(bal) <= 1e-9 * FN
+
+
+def test_a_peak_above_mu_S_is_flagged():
+    from frictionfem.block.observables import mu_M_flags
+    assert mu_M_flags([0.30, 0.3801], 0.38) == []
+    f = mu_M_flags([1.0355, 0.35, 0.39], 0.38)
+    assert len(f) == 2 and f[0].startswith("cycle 1: F_T/F_N = 1.036 exceeds mu_S = 0.38") and f[1].startswith("cycle 3")
+
+
 def test_constant_friction_no_overshoot():
     """μ_S = μ_K = μ (no weakening): at bulk sliding F_T/F_N = μ within 1 %, never above."""
     mu = 0.3

@@ -36,11 +36,12 @@ from frictionfem.sweep import load_sweep, read_results, run_sweep, sweep_from_di
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = ["sweep_load.toml", "sweep_accuracy_h20.toml", "sweep_reference_h40.toml", "sweep_load_oned.toml",
-           "sweep_law_block.toml", "sweep_law_block_h10.toml", "sweep_law_block_h40.toml"]
+           "sweep_law_block.toml", "sweep_law_block_h10.toml", "sweep_law_block_h40.toml",
+           "sweep_law_block_h20_fit.toml", "sweep_law_block_shape_h10.toml"]
 #: the two-group block sweeps take 15-30 s each on a shared 2-core machine (8 quick points; h40 reuses
 #: the 4 it shares with h20): marked slow, so ``-m "not slow"`` keeps this file near 30 s
 SLOW = {"sweep_accuracy_h20.toml", "sweep_reference_h40.toml", "sweep_law_block.toml", "sweep_law_block_h10.toml",
-        "sweep_law_block_h40.toml"}
+        "sweep_law_block_h40.toml", "sweep_law_block_h20_fit.toml", "sweep_law_block_shape_h10.toml"}
 LOAD_KEY = "loading.P_ext"
 #: the documented order of the automatic front column (docs/sweeps.md), written out here so that a
 #: change of it in frictionfem.fit fails the test
@@ -64,7 +65,14 @@ def quick_sweep(name: str) -> dict:
     """The quick form of a shipped sweep file (same base, kind and varied keys)."""
     data = tomllib.loads((ROOT / "models" / name).read_text(encoding="utf-8"))
     kind = data.get("kind", "block")
-    grid = dict(data["grid"])
+    if "grid" in data:
+        grid = dict(data["grid"])
+    else:                      # a [[points]] list: the distinct values of each key, as a grid
+        grid = {k: sorted({p[k] for p in data["points"]}) for k in data["points"][0]}
+        # the longest length alone (the fronts of short blocks do not fit inside them at the quick
+        # resolution: no range to fit); any other key at its value nearest the reference (1.0: H, ...)
+        grid = {k: (v if k == LOAD_KEY else v[-1:] if k == "geometry.L"
+                    else [min(v, key=lambda x: abs(x - 1.0))]) for k, v in grid.items()}
     n = QUICK_N_LOADS[kind]
     if n is not None and len(grid[LOAD_KEY]) > n:
         vals = grid[LOAD_KEY]
@@ -150,7 +158,7 @@ def test_fit_defaults_on_the_quick_shipped_sweep(name, tmp_path, shared_points):
           f"\n{r.output}")
 
     # grouping: the varied keys other than the load
-    want_by = [k for k in shipped.varied if k != LOAD_KEY]
+    want_by = [k for k in shipped.varied if k != LOAD_KEY and len(q["grid"][k]) > 1]   # a key at one value: no group
     assert fit["by_keys"] == want_by
     assert fit["by_choice"]["mode"] == "auto" and fit["by_choice"]["varied_source"] == "sweep.json"
     assert f"grouping: {', '.join(want_by) or 'none (one fit)'} " in r.output

@@ -69,7 +69,9 @@ def test_points_table_and_hash():
 
 
 @pytest.mark.parametrize("name, n", [("sweep_load.toml", 11), ("sweep_load_oned.toml", 18),
-                                     ("sweep_reference_h40.toml", 12), ("sweep_accuracy_h20.toml", 12)])
+                                     ("sweep_reference_h40.toml", 12), ("sweep_accuracy_h20.toml", 12),
+                                     ("sweep_law_block_h10.toml", 21), ("sweep_law_block_h20_fit.toml", 8),
+                                     ("sweep_law_block_shape_h10.toml", 42)])
 def test_shipped_sweep_files_validate(name, n):
     sw = load_sweep(ROOT / "models" / name)
     assert len(sw.points) == n and sw.out == Path("runs") / "sweeps" / Path(name).stem
@@ -166,6 +168,34 @@ def test_failing_point_recorded_resume_skips_done_and_retries_failed(tmp_path, m
     sw2 = sweep_from_dict(tiny(grid={"loading.P_ext": [0.01, 0.02, 0.04, 0.08]}))
     run_sweep(sw2, jobs=1, out=tmp_path / "s", progress=False)
     assert calls == [0.08]
+
+
+def test_resume_from_committed_csv_runs_only_what_it_lacks(tmp_path, monkeypatch):
+    calls = []
+    monkeypatch.setitem(sweep_mod.RUNNERS, "oned", _fake_runner(calls))
+    sw = sweep_from_dict(tiny(grid={"loading.P_ext": [0.01, 0.02]}))
+    run_sweep(sw, jobs=1, out=tmp_path / "a", progress=False)
+    committed = tmp_path / "committed.csv"
+    committed.write_bytes((tmp_path / "a" / "results.csv").read_bytes())
+    first = read_results(committed)
+    # a new machine: no point folders, the committed rows only; one more load and one changed config
+    calls.clear()
+    sw2 = sweep_from_dict(tiny(grid={"loading.P_ext": [0.01, 0.02, 0.04]}))
+    res = run_sweep(sw2, jobs=1, out=tmp_path / "b", progress=False, resume_from=[committed])
+    assert calls == [0.04] and (res.n_from_csv, res.n_skipped, res.n_ok) == (2, 2, 3)
+    rows = read_results(tmp_path / "b" / "results.csv")
+    assert [r["mu_M_first"] for r in rows[:2]] == [r["mu_M_first"] for r in first]
+    assert [r["hash"] for r in rows[:2]] == [r["hash"] for r in first]
+    calls.clear()
+    changed = tiny(grid={"loading.P_ext": [0.01]})
+    changed["set"]["loading.V"] = 2e-4                       # another configuration: its hash differs
+    run_sweep(sweep_from_dict(changed), jobs=1, out=tmp_path / "c", progress=False, resume_from=[committed])
+    assert calls == [0.01]
+    with pytest.raises(ConfigError, match="resume_from"):
+        run_sweep(sw, jobs=1, out=tmp_path / "d", progress=False, resume_from=[tmp_path / "missing.csv"])
+    (tmp_path / "other.csv").write_text("a,b\n1,2\n")
+    with pytest.raises(ConfigError, match="hash"):
+        run_sweep(sw, jobs=1, out=tmp_path / "d", progress=False, resume_from=[tmp_path / "other.csv"])
 
 
 def test_real_oned_points_with_cli_and_two_jobs(tmp_path):

@@ -31,6 +31,8 @@ def _report(s, quiet):
     yield (f"bulk slips: {s['n_slip_events']} (stop: {s['stop_reason']}); precursors catalogued: "
            f"{len(s['precursors'])}; steps: {s['n_steps']}; wall time: {s['wall_time_s']:.1f} s; "
            f"energy residual: {s['energy'].get('residual_rel_physical', float('nan')):.2e}")
+    for flag in s.get("flags") or []:
+        yield "flag: " + flag
     acc = s.get("accuracy") or {}
     if acc.get("setting") == "survey":
         from .accuracy import survey_bias

@@ -99,6 +99,14 @@ def add_step_work(W: dict, s) -> None:
     W["numerical"] += s.dD_num
 
 
+def mu_M_flags(mu_M, mu_S: float) -> list[str]:
+    """The cycles whose peak F_T/F_N exceeds the local static coefficient μ_S (by more than 0.1 %): such a
+    peak carries inertia of the block and is not a static friction coefficient; it is flagged, not hidden
+    (``summary["flags"]``, printed by ``frictionfem run``)."""
+    return [f"cycle {i + 1}: F_T/F_N = {m:.4g} exceeds mu_S = {mu_S:g} (the rod force includes inertia of the "
+            "block; not a static friction coefficient)" for i, m in enumerate(mu_M) if m > mu_S * (1 + 1e-3)]
+
+
 class Observer:
     """Accumulates the observables of one run (see the module docstring)."""
 
@@ -502,6 +510,7 @@ class Observer:
             keep = e > 0.0
             fit = two_line_fit(r[keep], e[keep]) if keep.sum() >= 6 else None
             ell_c_2l.append(fit[1] * self.L if fit else math.nan)
+        flags = mu_M_flags(mu_M, float(getattr(self.cfg.friction, "mu_S", math.nan)))
         steady = mu_M[1:]
         if steady:
             ms = float(np.mean(steady))
@@ -524,6 +533,7 @@ class Observer:
             "F_N": self.F_N,
             "max_force_residual_rel": self.max_force_residual / self.F_N,
             "steps_by_phase": dict(self.steps_by_phase),
+            "flags": flags,
         }
 
     def arrays(self):

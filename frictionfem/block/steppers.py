@@ -323,7 +323,8 @@ class ImplicitStepper:
         v1[self.F] = vF
         v1[self.P] = vP
         R = lev["APF"] @ vF + lev["APP"] @ vP - b[self.P]
-        F_T = float(R[self.rod_locP].sum())
+        rod_in = self._rod_inertia(dt, v1, v, v_prev)
+        F_T = float(R[self.rod_locP].sum()) - rod_in
         u1 = cu * v1 + d
         u1[ops.rod_x] = U1  # exact (removes round-off drift)
         if self.unilateral:
@@ -341,17 +342,35 @@ class ImplicitStepper:
             dD_visc = float(dt * (vth @ (ops.C @ vth)))
             dv = v1 - v
             dD_num = float((th - 0.5) * (du @ (ops.K @ du) + dv @ (m * dv)))
-            mom_rate = float(self.m_x @ (v1 - v)) / dt
+            mom_rate = float(self.m_x @ (v1 - v)) / dt - rod_in
         else:
             # BDF2: the physical powers over the step; its (small) numerical dissipation shows
             # up as the residual of the budget
             dW_top = float(P1 * (ops.f_top @ du))
             dD_visc = float(du @ (ops.C @ v1))
             dD_num = 0.0
-            mom_rate = float(self.m_x @ (aM * v1 + a1 * v + a2 * v_prev))
+            mom_rate = float(self.m_x @ (aM * v1 + a1 * v + a2 * v_prev)) - rod_in
         return dict(t=t1, dt=dt, u=u1, v=v1, U=U1, F_T=F_T, P=P1, f=sol.f, N=sol.N, vb=vb, mom_rate=mom_rate,
                     s=sol.state, it=sol.iterations, Ku=Ku1, dW_rod=dW_rod, dW_top=dW_top,
                     dD_visc=dD_visc, dD_fric=dD_fric, dD_num=dD_num, control=None)
+
+    def _rod_inertia(self, dt, v1, v, v_prev) -> float:
+        """The part of the rod's reaction that accelerates the nodes it holds: Σ m a over the rod's x-DOFs,
+        with a the scheme's acceleration of the step.  F_T is the reaction without it, the force the block's
+        stresses exert on the rod.  The rod moves on a smooth programme, so this part is m·Ü → 0; what the
+        scheme makes of it is not: after a large cut of the step, the velocity the previous (long) step
+        left at the rod differs from the programme's by O(Δt_prev²), and divided by the new step that
+        difference became a spurious force spike in F_T (μ_M_first of 1.04 at L/H = 0.5, H/10, at the start
+        of the push) and drove the step control down to solver.dt_min.  The energy budget keeps the whole
+        reaction (the kinetic energy of those nodes is in the budget); the x-momentum balance leaves those
+        nodes out of the momentum rate as F_T leaves out their inertia."""
+        q = self.ops.rod_x
+        m = self.ops.m[q]
+        if self.scheme == "theta":
+            acc = (v1[q] - v[q]) / dt
+        else:
+            acc = (1.5 * v1[q] - 2.0 * v[q] + 0.5 * v_prev[q]) / dt
+        return float(m @ acc)
 
     def _solve_base(self, lev, bF, vz_target, v0, s0, P1, t1):
         """Trial base velocities, the condensed base solve, the final free velocities."""
@@ -423,13 +442,15 @@ class ImplicitStepper:
         if code == 5:
             raise ValueError("pbtrs failed in the fused step")
         raise_for_code(code, it, self.max_iter)
+        rod_in = self._rod_inertia(dt, v1, v, v_prev)
+        F_T -= rod_in
         ops = self.ops
         Ku1 = self._arr["K"] @ u1
         (dW_rod, dW_top, dD_visc, dD_fric, mom_rate, vb, vmax, dvb, nswitch, all0, all1, f_sum, N_sum,
          vb_max) = bdf2_budget(
             dt, P1, u, u1, v, v1, v_prev, b, Kd, Ku1, R, ops.m, self.m_x, ops.f_top, self.F, self.P,
             ops.rod_x, self.rod_locP, ops.base_x, ops.base_z, self.b_loc, self.bz_loc, f, N, s0, state, v0)
-        return dict(t=t1, dt=dt, u=u1, v=v1, U=U1, F_T=F_T, P=P1, f=f, N=N, vb=vb, mom_rate=mom_rate,
+        return dict(t=t1, dt=dt, u=u1, v=v1, U=U1, F_T=F_T, P=P1, f=f, N=N, vb=vb, mom_rate=mom_rate - rod_in,
                     s=state, it=it, Ku=Ku1, dW_rod=dW_rod, dW_top=dW_top,
                     dD_visc=dD_visc, dD_fric=dD_fric, dD_num=0.0,
                     control=(vmax, dvb, nswitch, all0, all1),
@@ -455,13 +476,15 @@ class ImplicitStepper:
         u1, v1, R, F_T = bdf2_update(dt, U1, vF, vP, b, d, self.F, self.P, apf.indptr, apf.indices, apf.data,
                                      app.indptr, app.indices, app.data, ops.rod_x, self.rod_locP, ops.base_z,
                                      sol.contact, self.unilateral)
+        rod_in = self._rod_inertia(dt, v1, v, v_prev)
+        F_T -= rod_in
         Ku1 = a["K"] @ u1
         (dW_rod, dW_top, dD_visc, dD_fric, mom_rate, vb, vmax, dvb, nswitch, all0, all1, f_sum, N_sum,
          vb_max) = bdf2_budget(
             dt, P1, u, u1, v, v1, v_prev, b, Kd, Ku1, R, ops.m, self.m_x, ops.f_top, self.F, self.P,
             ops.rod_x, self.rod_locP, ops.base_x, ops.base_z, self.b_loc, self.bz_loc, sol.f, sol.N,
             s0, sol.state, v0)
-        return dict(t=t1, dt=dt, u=u1, v=v1, U=U1, F_T=F_T, P=P1, f=sol.f, N=sol.N, vb=vb, mom_rate=mom_rate,
+        return dict(t=t1, dt=dt, u=u1, v=v1, U=U1, F_T=F_T, P=P1, f=sol.f, N=sol.N, vb=vb, mom_rate=mom_rate - rod_in,
                     s=sol.state, it=sol.iterations, Ku=Ku1, dW_rod=dW_rod, dW_top=dW_top,
                     dD_visc=dD_visc, dD_fric=dD_fric, dD_num=0.0,
                     control=(vmax, dvb, nswitch, all0, all1),

@@ -56,6 +56,8 @@ def _report(s, quiet):
            f"A_c per bulk slip = [{ac}]; A_c_quasi_static = [{qs}]; precursors: {s['n_precursors']}")
     yield (f"bulk slips: {s['n_slip_events']} (stop: {s['stop_reason']}); DOFs: {s['ndof']}; steps: {s['n_steps']}; "
            f"wall time: {s['wall_time_s']:.1f} s")
+    for flag in s.get("flags") or []:
+        yield "flag: " + flag
 
 
 def _stops():

@@ -67,7 +67,7 @@ import math
 
 import numpy as np
 
-from ..block.observables import Observer as _Observer2D, add_step_work
+from ..block.observables import Observer as _Observer2D, add_step_work, mu_M_flags
 
 __all__ = ["Observer3D", "HISTORY_COLUMNS", "PRECURSOR_COLUMNS", "SLIP_THRESHOLD", "STUCK", "SLIPPING", "LIFTED"]
 
@@ -432,4 +432,4 @@ class Observer3D:
                 "max_force_residual_rel": self.max_force_residual / self.F_N,
                 "steps_by_phase": dict(self.steps_by_phase), "fast_rate": self.fast_rate,
                 "slip_threshold": self.v_threshold, "min_precursor_area": self.min_precursor_area,
-                "n_steps": self.n_steps}
+                "n_steps": self.n_steps, "flags": mu_M_flags(mu_M, float(getattr(self.cfg.friction, "mu_S", math.nan)))}
