@@ -11,6 +11,7 @@ that still passes when v_c or eta1 doubles does not guard the physics.
     python studies/exponent_sensitivity.py --entry block_h20 --jobs 2 --out runs/sensitivity
     python studies/exponent_sensitivity.py --entry block_h10 --scale friction.v_c=2 --out runs/sensitivity
     python studies/exponent_sensitivity.py --quick --out /tmp/sens_quick     # entry "block", v_c x 2 (~1 min)
+    python studies/exponent_sensitivity.py --entry block_h10 --members 4 --out runs/sensitivity  # + the members' spread
 
 Default scales: ``friction.v_c=2`` and ``material.eta1=2`` (the study's checks).  Each case is a
 resumable sweep in ``OUT/<entry>/<case>/`` (a rerun skips finished points).  Points are named by the hash
@@ -99,6 +100,51 @@ def run_case(entry: dict, out: Path, jobs: int, extra_set=None) -> dict:
             "test_passes": bool(abs(dev) <= entry["tolerance"] and n_ok)}
 
 
+def member_spread(entry: dict, out: Path, jobs: int, n: int) -> dict:
+    """The entry's sweep as an ensemble of ``n`` members a point (the top pressure perturbed per node by 1e-6,
+    member i seeded i: the chaotic later cycles take other branches, as on another machine), each member's
+    points fitted as the test fits: the spread of a that the test's band must hold."""
+    import json
+    import statistics
+    from frictionfem.fit import fit_results
+    from frictionfem.sweep import RESULT_COLUMNS, run_sweep, sweep_from_dict, write_results
+    from frictionfem.block.run import member_dir
+    sw = sweep_from_dict({"base": str(ROOT / entry["base"]), "kind": entry["kind"], "set": dict(entry["set"]),
+                          "grid": dict(entry["grid"]), "ensemble": n}, origin="exponent_sensitivity", base_dir=ROOT)
+    t0 = time.perf_counter()
+    res = run_sweep(sw, jobs=jobs, out=out)
+    wall = time.perf_counter() - t0
+    if res.n_failed:
+        return {"status": "failed", "wall_s": wall}
+    f = entry["fit"]
+    members = []
+    for i in range(n):
+        rows = []
+        for p in sw.points:
+            s = json.loads((member_dir(p.run_dir(out), i) / "summary.json").read_text(encoding="utf-8"))
+            cfg = p.config
+            rows.append({"loading.P_ext": cfg.loading.P_ext, "P_ext": cfg.loading.P_ext, "L": cfg.geometry.L,
+                         "F_N": s["F_N"], "mu_K": cfg.friction.mu_K, "mu_S": cfg.friction.mu_S,
+                         "mu_M_first": s["mu_M_first"], "mu_M_steady": s["mu_M_steady"],
+                         "mu_M_steady_stderr": s["mu_M_steady_stderr"], "status": "ok", "hash": p.hash,
+                         "ell_c": (s.get("ell_c") or [math.nan])[0], "ell_c_two_line": (s.get("ell_c_two_line") or [math.nan])[0],
+                         "ell_c_theory": s.get("ell_c_theory", math.nan),
+                         "run_dir": str(member_dir(p.run_dir(out), i)), "error": "", "stop_reason": s.get("stop_reason", "")})
+        csv = out / f"member_{i:03d}" / "results.csv"
+        csv.parent.mkdir(parents=True, exist_ok=True)
+        write_results(rows, csv, ["loading.P_ext"], RESULT_COLUMNS)
+        g = fit_results(csv, x=f["x"], y=f["y"], y0=f["y0"], ell=f["ell"], n_boot=1000, seed=0)["groups"][0]
+        if g.get("status") != "ok":
+            return {"status": "no fit", "wall_s": wall, "error": f"member {i}: {g.get('error', '')}"}
+        members.append({"member": i, "a": g["a"], "a_ci": list(g["a_ci"]), "deviation": g["a"] - entry["a"],
+                        "passes": bool(abs(g["a"] - entry["a"]) <= entry["tolerance"]
+                                       and g["range"]["n_points"] == entry["n_points_in_range"])})
+    a = [m["a"] for m in members]
+    return {"status": "ok", "wall_s": wall, "n": n, "members": members, "a_mean": statistics.fmean(a),
+            "a_sd": statistics.stdev(a) if n > 1 else math.nan, "a_min": min(a), "a_max": max(a),
+            "all_pass": all(m["passes"] for m in members)}
+
+
 def table_md(name: str, entry: dict, cases: list[dict]) -> str:
     lines = [f"Entry `{name}`: a = {entry['a']} ± {entry['tolerance']} expected "
              f"({entry['fit']['y']} - {entry['fit']['y0']} = C {entry['fit']['x']}^a).", "",
@@ -146,6 +192,9 @@ def main(argv=None):
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--out", type=Path, required=True, help="output folder (cases go to OUT/<entry>/<case>)")
     ap.add_argument("--quick", action="store_true", help="entry 'block' (H/8, first cycle), v_c x 2 only (CI)")
+    ap.add_argument("--members", type=int, default=0, metavar="N",
+                    help="also run the entry's sweep as an ensemble of N perturbed members and fit each: the spread "
+                         "of a the band must hold (as between machines)")
     a = ap.parse_args(argv)
     entries = tomllib.loads(EXPECT.read_text(encoding="utf-8"))
     name = a.entry or ("block" if a.quick else "block_h20")
@@ -153,6 +202,8 @@ def main(argv=None):
         ap.error(f"--entry {name!r}: not in {EXPECT.relative_to(ROOT)}; known: {', '.join(sorted(entries))}")
     if a.jobs < 1:
         ap.error(f"--jobs {a.jobs}: must be >= 1")
+    if a.members < 0 or a.members == 1:
+        ap.error(f"--members {a.members}: must be 0 (none) or >= 2")
     scales = a.scale or (["friction.v_c=2"] if a.quick else list(DEFAULT_SCALES))
     try:
         parsed = [parse_scale(s) for s in scales]
@@ -174,9 +225,19 @@ def main(argv=None):
                       f"the test {'passes' if c['test_passes'] else 'FAILS'} ({c['wall_s']:.0f} s)"
                       if c["status"] == "ok" else f"{c['status']}: {c.get('error', '')}"), flush=True)
     md = table_md(name, entry, cases)
+    spread = None
+    if a.members > 1:
+        print(f"{name}: {a.members} perturbed members ...", flush=True)
+        spread = member_spread(entry, out / f"members_{a.members}", a.jobs, a.members)
+        if spread["status"] == "ok":
+            md += (f"\nPerturbed members ({spread['n']}, top pressure × (1 + 1e-6·N(0, 1)) per node): a = "
+                   + ", ".join(f"{m['a']:.4f}" for m in spread["members"])
+                   + f"; mean {spread['a_mean']:.4f}, sd {spread['a_sd']:.4f}, range {spread['a_min']:.4f} … "
+                   f"{spread['a_max']:.4f}; every member within the band: {'yes' if spread['all_pass'] else 'NO'} "
+                   f"({spread['wall_s']:.0f} s)\n")
     print(md)
     from frictionfem.io.rundir import write_json_atomic, write_text_atomic
-    write_json_atomic(out / "sensitivity.json", {"entry": name, "cases": cases,
+    write_json_atomic(out / "sensitivity.json", {"entry": name, "cases": cases, "members": spread,
                                                  "expected": {k: entry[k] for k in ("a", "a_ci", "tolerance")}})
     write_text_atomic(out / "sensitivity.md", md)
     png = plot(name, entry, cases, out / "sensitivity.png")

@@ -71,7 +71,11 @@ def load(data: Path) -> dict[str, list[dict]]:
         p = Path(data) / name
         if not p.is_file():
             continue
-        rows = [r for r in read_results(p) if r.get("status") == "ok"]
+        every = read_results(p)
+        pending = [r for r in every if r.get("status") != "ok"]
+        if pending:
+            out.setdefault("_pending", {})[key] = every
+        rows = [r for r in every if r.get("status") == "ok"]
         for r in rows:
             r["H"] = float(r.get("geometry.H", 1.0) if math.isfinite(float(r.get("geometry.H", 1.0))) else 1.0)
             r["L"] = float(r["L"])
@@ -225,6 +229,34 @@ def shape_table(rows, y="mu_M_first") -> list[dict]:
                         "se": float(r["mu_M_steady_stderr"]), "n_slip": int(float(r["n_slip_events"])),
                         "stop": r.get("stop_reason", ""), "ell_c": float(r.get("ell_c", math.nan)),
                         "ell_c_1d": float(r["ell_c_1d"])})
+    return out
+
+
+TALK_PAIR = ((0.5, 1.0), (1.0, 0.5))   # the tall and the flat block of Matsukawa's talk, (L, H)
+
+
+def pair_at_equal_F_N(rows, a=TALK_PAIR[0], b=TALK_PAIR[1], ys=("mu_M_first", "mu_M_steady")) -> list[dict]:
+    """Shape ``a`` against shape ``b`` at the same F_N: at each load of ``a`` inside b's F_N range, b's μ_M
+    interpolated linearly in ln F_N between its neighbouring loads; the relative difference a/b − 1 per
+    column of ``ys`` (NaN where either has no value)."""
+    A = sorted([r for r in rows if (r["L"], r["H"]) == a], key=lambda r: float(r["F_N"]))
+    B = sorted([r for r in rows if (r["L"], r["H"]) == b], key=lambda r: float(r["F_N"]))
+    if len(B) < 2:
+        return []
+    fb = np.log([float(r["F_N"]) for r in B])
+    out = []
+    for r in A:
+        f = math.log(float(r["F_N"]))
+        if not fb[0] <= f <= fb[-1]:
+            continue
+        e = {"F_N": float(r["F_N"]), "P_ext_a": float(r["P_ext"])}
+        for y in ys:
+            yb = np.array([float(q[y]) for q in B])
+            m = np.isfinite(yb)
+            val = float(np.interp(f, fb[m], yb[m])) if m.sum() >= 2 and fb[m][0] <= f <= fb[m][-1] else math.nan
+            e[f"{y}_a"], e[f"{y}_b"] = float(r[y]), val
+            e[f"{y}_diff"] = float(r[y]) / val - 1 if math.isfinite(val) and math.isfinite(float(r[y])) else math.nan
+        out.append(e)
     return out
 
 
@@ -385,8 +417,24 @@ def _ci(f):
 def report(data: Path, out: Path) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     d = load(data)
+    pending = d.pop("_pending", {})
     rep: dict = {"files": {k: FILES[k] for k in d}}
     md = ["# The 2D law study: the report from the committed results", ""]
+    if pending:
+        from law_block import cost_projection
+        md += ["## Unfinished points", ""]
+        for key, every in pending.items():
+            todo = [r for r in every if r.get("status") != "ok"]
+            cost = cost_projection(every)
+            line = (f"* `{FILES[key]}`: {len(todo)} of {len(every)} points unfinished ("
+                    + ", ".join(f"L/H = {float(r['geometry.L']):g}, P_ext = {float(r['loading.P_ext']):g}" for r in todo) + ")")
+            if cost is not None:
+                line += (f"; projected {cost['pending_core_hours']:.1f} core-hours from wall ~ L^{cost['p_L']:.2f} "
+                         f"P_ext^{cost['q_P']:.2f} over {cost['n_fit']} finished points ({cost['pending_core_hours_p2']:.1f} "
+                         "with the L exponent fixed at 2)")
+            md.append(line)
+            rep.setdefault("pending", {})[key] = cost
+        md.append("")
     h10, h20, shape = d.get("h10", []), d.get("h20", []), d.get("shape", [])
     # the H/10 fits and the range test
     if h10:
@@ -436,6 +484,17 @@ def report(data: Path, out: Path) -> dict:
             for c in rep[key]:
                 md.append(f"| {c['candidate']} | {c['rms_loo']:.4f} | {c['rms']:.4f} | {c['params']} | "
                           f"{c.get('z_exponent', float('nan')):+.3f} | {c['n']} |".replace("+nan", "–"))
+        rep["talk_pair"] = pair_at_equal_F_N(shape)
+        if rep["talk_pair"]:
+            (la, ha), (lb, hb) = TALK_PAIR
+            md += ["", f"**The talk's pair at equal F_N**: the tall block (L = {la:g}, H = {ha:g}) against the flat one "
+                   f"(L = {lb:g}, H = {hb:g}), the flat one's μ_M interpolated in ln F_N:", "",
+                   "| F_N | μ_M_first tall / flat | difference | μ_M_steady tall / flat | difference |", "|---|---|---|---|---|"]
+            for e in rep["talk_pair"]:
+                def cell(y):
+                    return (f"{e[y + '_a']:.4f} / {e[y + '_b']:.4f} | {100 * e[y + '_diff']:+.1f} %"
+                            if math.isfinite(e[y + "_diff"]) else "– | –")
+                md.append(f"| {e['F_N']:.4g} | {cell('mu_M_first')} | {cell('mu_M_steady')} |")
         plot_shape(allrows, rep["collapse_first"], out / "law_block_shape.png")
     # the verdicts
     allr = h10 + shape
@@ -479,9 +538,12 @@ def _v_collapse(ranking) -> str:
     others = ", ".join(f"{c['candidate']} {c['rms_loo']:.3f}" for c in ranking if c is not alone)
     if best is alone or alone["rms_loo"] <= 1.1 * best["rms_loo"]:
         word = "**holds**: F_N alone collapses the points as well as any pair"
+    elif "z_exponent" in best and abs(best["z_exponent"]) < 0.1:
+        word = (f"**nearly**: F_N carries it, with a weak second variable ({best['candidate']}, "
+                f"{best['z_exponent']:+.3f}: a factor 2 in it moves μ_M − μ_K by {100 * (2 ** abs(best['z_exponent']) - 1):.1f} %)")
     else:
         word = f"**no**: {best['candidate']} collapses better"
-    z = f" (exponent of the second variable {best['z_exponent']:+.2f})" if "z_exponent" in best else ""
+    z = f" (exponent of the second variable {best['z_exponent']:+.2f})" if "z_exponent" in best and "nearly" not in word else ""
     return f"{word}{z}; leave-one-out rms of ln: F_N alone {alone['rms_loo']:.3f}, {others} (n = {alone['n']})"
 
 
@@ -490,7 +552,7 @@ def _v_amontons(am) -> str:
     lo = am.get("long")
     if lo:
         span = (lo["max"] - lo["min"]) / lo["max"]
-        word = "**holds**" if span <= 0.03 else "**no**"
+        word = "**holds**" if span <= 0.03 else ("**approximately**" if span <= 0.1 else "**no**")
         parts.append(f"front spans the block (ℓ_c ≥ L − 2 elements): {word}, μ_M_first {lo['min']:.3f}–{lo['max']:.3f} (spread {100 * span:.1f} %, "
                      f"n = {lo['n']}, F_N {lo['F_N'][0]:.3g}–{lo['F_N'][1]:.3g}) against μ_S = {MU_S_REF}")
     sh = am.get("short")
@@ -527,8 +589,10 @@ def verdicts(rep) -> list[dict]:
         next((v for k, v in h20.items() if v and k != "all"), None)
     return [
         {"claim": "μ_M = μ_K + C·F_N^(−1/3)", "h10": _v_exponent(h10.get("all")), "h20": _v_exponent(h20_exp)},
-        {"claim": "F_N alone carries μ_M (shapes and lengths; μ_M_first at H/10, μ_M_steady at H/20)",
-         "h10": _v_collapse(rep.get("collapse_first")), "h20": _v_collapse(rep.get("collapse_h20"))},
+        {"claim": "F_N alone carries μ_M (every shape and length; after-slip cycles, and first cycles)",
+         "h10": "after-slip cycles: " + _v_collapse(rep.get("collapse_steady")) + ". First cycles: "
+                + _v_collapse(rep.get("collapse_first")),
+         "h20": _v_collapse(rep.get("collapse_h20"))},
         {"claim": "Amontons' law is recovered for ℓ_c > L and for ℓ_c ≪ L",
          "h10": _v_amontons(rep.get("amontons", {})), "h20": _v_amontons(rep.get("amontons_h20", {}))},
         {"claim": "μ_M = μ_K + (μ_S − μ_K)·ℓ_c/L, ℓ_c measured from the fronts (first cycle)",

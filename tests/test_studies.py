@@ -57,9 +57,13 @@ def test_exponent_sensitivity_quick_shows_the_regression_can_fail(tmp_path):
     """studies/exponent_sensitivity.py --quick: the coarse block entry reproduces its reviewed exponent
     as it is, and with friction.v_c doubled the regression test's band no longer holds."""
     import json
-    _run("exponent_sensitivity.py", tmp_path)
+    _run("exponent_sensitivity.py", tmp_path, "--members", "2")
     rep = json.loads((tmp_path / "block" / "sensitivity.json").read_text())
     base, vc = rep["cases"]
+    # two perturbed members, fitted as the test fits: a first-cycle fit moves by far less than the band
+    mem = rep["members"]
+    assert mem["status"] == "ok" and mem["n"] == 2 and mem["all_pass"]
+    assert all(abs(m["a"] - base["a"]) < 0.01 for m in mem["members"])
     assert base["case"] == "baseline" and base["status"] == "ok" and base["test_passes"]
     assert abs(base["a"] - rep["expected"]["a"]) < 1e-3      # deterministic runs: the reviewed value
     assert vc["case"] == "friction.v_c x 2" and vc["status"] == "ok" and not vc["test_passes"]
@@ -72,6 +76,7 @@ def test_exponent_sensitivity_quick_shows_the_regression_can_fail(tmp_path):
     (["--scale", "friction.v_c=-1"], "must be finite and > 0"),
     (["--scale", "friction.nope=2"], "no key 'friction.nope'"),
     (["--jobs", "0"], "--jobs 0"),
+    (["--members", "-1"], "--members -1"),
 ])
 def test_exponent_sensitivity_refuses_bad_arguments(tmp_path, args, needle):
     res = subprocess.run([sys.executable, str(ROOT / "studies" / "exponent_sensitivity.py"), "--out", str(tmp_path),
