@@ -6,6 +6,8 @@ two-line construction of the critical length.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
@@ -55,6 +57,17 @@ def two_line_fit(x: np.ndarray, y: np.ndarray, min_points: int = 3):
     if not (x[0] <= xc <= x[-1]):
         return None
     return float(xc), float(A1 * xc + B1), (A1, B1), (A2, B2)
+
+
+def two_line_front(ratio: np.ndarray, ell_frac: np.ndarray) -> float:
+    """Katano's two-line ℓ_c as a fraction of L: the front length ``ell_frac`` (ℓ/L) at the intersection of
+    the two lines :func:`two_line_fit` fits against F_T/F_N (``ratio``); NaN when there is no fit or when
+    the intersection lies outside the physical range 0 ≤ ℓ/L ≤ 1 (the fitted lines can cross below zero
+    while the ratio of the crossing is inside the data)."""
+    fit = two_line_fit(ratio, ell_frac)
+    if fit is None or not (0.0 <= fit[1] <= 1.0):
+        return math.nan
+    return fit[1]
 
 
 @njit(cache=True)

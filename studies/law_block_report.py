@@ -21,7 +21,9 @@ Definitions used throughout (``y`` is μ_M_steady, the mean of the after-slip cy
   (``−1``) at every length.
 * **Exponent fits** are :func:`frictionfem.fit.fit_rows`: weighted least squares of ln(y − μ_K) on ln F_N,
   weights from the cycle standard errors, 95 % CI by a pairs bootstrap (2000 resamples, seed 0), per length
-  and over all lengths together.
+  and over all lengths together. Beside it, the half-width from the cycle noise alone (a parametric
+  bootstrap: every point's y drawn from N(y, s.e.²) and refitted): the pairs bootstrap also carries the
+  points' scatter about one power law, i.e. how much the curve bends over the range.
 * **The H/20 − H/10 slope difference** at one length is fitted over the loads both meshes have in the range,
   its CI by a parametric bootstrap: every point's y drawn from N(y, s.e.²) at both meshes independently
   (the curvature is common to both meshes at the same loads, so what is left is the cycle noise).
@@ -80,6 +82,12 @@ def load(data: Path) -> dict[str, list[dict]]:
             r["H"] = float(r.get("geometry.H", 1.0) if math.isfinite(float(r.get("geometry.H", 1.0))) else 1.0)
             r["L"] = float(r["L"])
             r["e"] = ELEMENT[key]
+            # a front length outside [0, L] is no length (frictionfem.fronts.two_line_front): rows written
+            # before that rule carry the raw intersection
+            for c in ("ell_c", "ell_c_two_line"):
+                v = float(r.get(c, math.nan))
+                if math.isfinite(v) and not 0.0 <= v <= r["L"]:
+                    r[c] = math.nan
         add_ell_c_1d(rows)
         out[key] = rows
     return out
@@ -120,6 +128,23 @@ def _fit(rows, y="mu_M_steady", n_boot=N_BOOT) -> dict | None:
     f["F_N_range"] = [float(x.min()), float(x.max())]
     f["P_ext"] = sorted({float(r["P_ext"]) for r in rows})
     f["half_width"] = (f["a_ci"][1] - f["a_ci"][0]) / 2
+    # the CI from the cycle noise alone: every y drawn from N(y, s.e.²), refitted the same way (the pairs
+    # bootstrap above also carries the points' scatter about one power law, i.e. the bend of the curve)
+    if sig is not None:
+        rng = np.random.default_rng(1)
+        mk = float(rows[0]["mu_K"])
+        boots = []
+        for _ in range(n_boot):
+            yb = yy + se * rng.standard_normal(yy.size)
+            if np.all(yb > mk):
+                try:
+                    boots.append(power_fit(x, yb, mk, sig, n_boot=0)["a"])
+                except FitError:
+                    pass
+        if len(boots) >= 20:
+            lo, hi = np.quantile(boots, [0.025, 0.975])
+            f["a_ci_noise"] = [float(lo), float(hi)]
+            f["half_width_noise"] = float(hi - lo) / 2
     return f
 
 
@@ -135,7 +160,8 @@ def fits_by_L(rows, y="mu_M_steady", shift: int = 0) -> dict:
 
 def slope_difference(fine, coarse, L: float, y="mu_M_steady", n_boot=N_BOOT, seed=0) -> dict | None:
     """The slope at H/20 minus the slope at H/10 at length L, over the loads both have in the range (fine's
-    rows at L with P_ext >= the coarse range's lowest load), with a parametric-bootstrap 95 % CI."""
+    rows at L with P_ext >= the coarse range's lowest load), each a weighted fit as :func:`_fit` weighs
+    (1/σ of ln(y − μ_K) from the cycle standard errors), with a parametric-bootstrap 95 % CI."""
     lo = min((float(r["P_ext"]) for r in _in_range([r for r in coarse if r["L"] == L])), default=math.inf)
     key = lambda r: round(float(r["P_ext"]), 9)  # noqa: E731
     cf = {key(r): r for r in coarse if r["L"] == L}
@@ -146,16 +172,19 @@ def slope_difference(fine, coarse, L: float, y="mu_M_steady", n_boot=N_BOOT, see
     A = [ff[k] for k in common]
     B = [cf[k] for k in common]
 
-    def slope(rows, yv):
-        lx = np.log([float(r["F_N"]) for r in rows])
-        return float(np.polyfit(lx, np.log(yv - float(rows[0]["mu_K"])), 1)[0])
-
     def vals(rows):
         return np.array([float(r[y]) for r in rows]), np.array([float(r[f"{y}_stderr"]) for r in rows])
 
     (ya, ea), (yb, eb) = vals(A), vals(B)
     ea, eb = np.where(np.isfinite(ea), ea, 0.0), np.where(np.isfinite(eb), eb, 0.0)
-    a_f, a_c = slope(A, ya), slope(B, yb)
+    wa = (ya - float(A[0]["mu_K"])) / ea if np.all(ea > 0) else None     # weights as in the fits: 1/σ of ln(y − μ_K)
+    wb = (yb - float(B[0]["mu_K"])) / eb if np.all(eb > 0) else None
+
+    def slope(rows, yv, w):
+        lx = np.log([float(r["F_N"]) for r in rows])
+        return float(np.polyfit(lx, np.log(yv - float(rows[0]["mu_K"])), 1, w=w)[0])
+
+    a_f, a_c = slope(A, ya, wa), slope(B, yb, wb)
     rng = np.random.default_rng(seed)
     diffs, sf, sc = [], [], []
     mk = float(A[0]["mu_K"])
@@ -164,7 +193,7 @@ def slope_difference(fine, coarse, L: float, y="mu_M_steady", n_boot=N_BOOT, see
         y2 = yb + eb * rng.standard_normal(yb.size)
         if np.any(y1 <= mk) or np.any(y2 <= mk):
             continue
-        s1, s2 = slope(A, y1), slope(B, y2)
+        s1, s2 = slope(A, y1, wa), slope(B, y2, wb)
         sf.append(s1)
         sc.append(s2)
         diffs.append(s1 - s2)
@@ -411,7 +440,10 @@ def plot_shape(rows, ranking, path, y="mu_M_first"):
 # ---------------------------------------------------------------------------------------------- report
 
 def _ci(f):
-    return "–" if not f else f"{f['a']:.3f} [{f['a_ci'][0]:.3f}, {f['a_ci'][1]:.3f}] (±{f['half_width']:.3f}, n = {f['n']})"
+    if not f:
+        return "–"
+    noise = f"; noise ±{f['half_width_noise']:.3f}" if "half_width_noise" in f else ""
+    return f"{f['a']:.3f} [{f['a_ci'][0]:.3f}, {f['a_ci'][1]:.3f}] (±{f['half_width']:.3f}{noise}; n = {f['n']})"
 
 
 def report(data: Path, out: Path) -> dict:
@@ -436,12 +468,22 @@ def report(data: Path, out: Path) -> dict:
             rep.setdefault("pending", {})[key] = cost
         md.append("")
     h10, h20, shape = d.get("h10", []), d.get("h20", []), d.get("shape", [])
+    md += ["## Cost of the finished points (the sum of their wall times, one core each)", "",
+           "| file | points | core-hours | longest point |", "|---|---|---|---|"]
+    for key, rows in d.items():
+        w = [float(r.get("wall_time_s", math.nan)) for r in rows]
+        w = [x for x in w if math.isfinite(x)]
+        if w:
+            md.append(f"| `{FILES[key]}` | {len(rows)} | {sum(w) / 3600:.2f} | {max(w) / 60:.1f} min |")
+            rep.setdefault("cost", {})[key] = {"points": len(rows), "core_hours": sum(w) / 3600, "longest_s": max(w)}
+    md.append("")
     # the H/10 fits and the range test
     if h10:
         base = h10 + [r for r in shape if r["H"] == 1.0 and r["L"] not in {q["L"] for q in h10}]
         rep["h10"] = {s: fits_by_L(base, "mu_M_steady", s) for s in (0, 1, -1)}
         rep["h10_first"] = fits_by_L(base, "mu_M_first", 0)
-        md += ["## Exponents at H/10 (μ_M_steady − μ_K = C·F_N^a, 95 % pairs-bootstrap CI, ± half-width)", "",
+        md += ["## Exponents at H/10 (μ_M_steady − μ_K = C·F_N^a, 95 % pairs-bootstrap CI, ± its half-width; "
+               "noise: the half-width from the cycle noise alone)", "",
                "| L/H | rule's range | range + 1 load | range − 1 load | a of μ_M_first |", "|---|---|---|---|---|"]
         for k in rep["h10"][0]:
             md.append(f"| {k} | {_ci(rep['h10'][0][k])} | {_ci(rep['h10'][1].get(k))} | {_ci(rep['h10'][-1].get(k))} | "

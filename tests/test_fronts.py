@@ -242,3 +242,17 @@ def test_front_check_study_quick(tmp_path):
         assert out[name]["nucleation_dx_vs_explicit"] == 0.0
         assert out[name]["direction"] == out["explicit"]["direction"] == "+x"
     assert (tmp_path / "front_check.png").stat().st_size > 10000
+
+
+def test_two_line_front_is_nan_outside_the_physical_range():
+    """The two-line ℓ_c is a front length: inside [0, L] it is the intersection; where the fitted lines
+    cross below ℓ = 0 (inside the ratio range of the data) it is NaN, not a negative length."""
+    from frictionfem.fronts import two_line_fit, two_line_front
+    r = np.linspace(0.1, 0.3, 40)
+    knee = 0.2
+    ell = np.where(r < knee, 0.1 + 0.2 * (r - 0.1), 0.12 + 8.0 * (r - knee))      # knee at ℓ/L = 0.12
+    assert two_line_front(r, ell) == pytest.approx(0.12, abs=1e-9)
+    low = np.where(r < knee, -0.05 + 0.01 * (r - 0.1), -0.049 + 8.0 * (r - knee))  # lines meet at ℓ/L < 0
+    fit = two_line_fit(r, low)
+    assert fit is not None and fit[1] < 0
+    assert math.isnan(two_line_front(r, low))

@@ -58,7 +58,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..fronts import front_extent as _front
-from ..fronts import two_line_fit
+from ..fronts import two_line_front
 from . import fronts as _fk
 
 
@@ -508,8 +508,7 @@ class Observer:
             ell_c_qs.append(c.ell_qs * 1.0 if not math.isnan(c.ell_qs) else math.nan)
             r, e = np.array(c.ratio_hist), np.array(c.ell_hist)
             keep = e > 0.0
-            fit = two_line_fit(r[keep], e[keep]) if keep.sum() >= 6 else None
-            ell_c_2l.append(fit[1] * self.L if fit else math.nan)
+            ell_c_2l.append(two_line_front(r[keep], e[keep]) * self.L if keep.sum() >= 6 else math.nan)
         flags = mu_M_flags(mu_M, float(getattr(self.cfg.friction, "mu_S", math.nan)))
         steady = mu_M[1:]
         if steady:

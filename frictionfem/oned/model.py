@@ -25,7 +25,7 @@ import numpy as np
 from scipy.linalg import solve_banded
 
 from ..fronts import front_extent as _front
-from ..fronts import two_line_fit
+from ..fronts import two_line_front
 from ..loading import ramp_displacement
 from ..friction import dmu, law_index, local_slip_speed, mu
 from ..result import Result
@@ -474,13 +474,13 @@ def _finish(cfg, sh, cycles, events, precursors, onsets, kicks, hist, iface, n_s
     for c in done:
         rr, ee = np.array(c.ratio_hist), np.array(c.ell_hist)
         keep = ee > 0
-        fit = None
+        frac = math.nan
         if keep.sum() >= 6:
             # subsample: the two-line fit is O(n²)
             idx = np.flatnonzero(keep)
             idx = idx[:: max(1, idx.size // 400)]
-            fit = two_line_fit(rr[idx], ee[idx])
-        ell_2l.append(fit[1] * L if fit else math.nan)
+            frac = two_line_front(rr[idx], ee[idx])
+        ell_2l.append(frac * L)
     steady = mu_M[1:]
     ms = float(np.mean(steady)) if steady else math.nan
     se = float(np.std(steady, ddof=1) / math.sqrt(len(steady))) if len(steady) > 1 else math.nan
