@@ -317,7 +317,8 @@ def amontons(rows) -> dict:
         return float(r.get("ell_c", math.nan))
     long_ = [r for r in rows if ell(r) >= r["L"] - 2 * r.get("e", 0.1) and math.isfinite(float(r["mu_M_first"]))]
     short = [r for r in rows if 0 < ell(r) < r["L"] / 4 and math.isfinite(float(r["mu_M_steady"]))]
-    out = {}
+    fr = [ell(r) / r["L"] for r in rows if math.isfinite(ell(r)) and ell(r) > 0]
+    out = {"min_front_fraction": min(fr) if fr else math.nan}
     if long_:
         v = np.array([float(r["mu_M_first"]) for r in long_])
         f = _fit(long_, "mu_M_first")
@@ -408,31 +409,39 @@ def plot_h20(h20, h10, diffs, path, y="mu_M_steady"):
     return _save(fig, path)
 
 
-def plot_shape(rows, ranking, path, y="mu_M_first"):
+def plot_shape(rows, ranking, path):
+    """μ_M − μ_K (after-slip cycles, ± s.e.; crosses: μ_M_first of the blocks that slide on steadily after
+    their first bulk slip) of every shape and length, against F_N and against P_ext."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import NullFormatter
     fig, axs = plt.subplots(1, 2, figsize=(11.5, 4.8), sharey=True)
     shapes = sorted({(r["L"], r["H"]) for r in rows})
     for ax, xname in zip(axs, ("F_N", "P_ext")):
         for i, (L, H) in enumerate(shapes):
             rr = sorted([r for r in rows if (r["L"], r["H"]) == (L, H)], key=lambda r: float(r["P_ext"]))
-            x = [float(r[xname]) for r in rr]
-            rel = [(float(r[y]) - float(r["mu_K"])) / (float(r["mu_S"]) - float(r["mu_K"])) for r in rr]
-            ax.plot(x, rel, "o-", color=f"C{i % 10}", ms=4, lw=0.8,
-                    mfc="none" if L / H < 2 else None, label=f"L = {L:g}, H = {H:g} (L/H = {L / H:g})")
+            col = f"C{i % 10}"
+            st = [r for r in rr if math.isfinite(float(r["mu_M_steady"]))]
+            x = [float(r[xname]) for r in st]
+            rel = lambda r, y: (float(r[y]) - float(r["mu_K"])) / (float(r["mu_S"]) - float(r["mu_K"]))  # noqa: E731
+            e = [float(r["mu_M_steady_stderr"]) / (float(r["mu_S"]) - float(r["mu_K"])) for r in st]
+            ax.errorbar(x, [rel(r, "mu_M_steady") for r in st], yerr=e, fmt="o-", color=col, ms=4, lw=0.8, capsize=2,
+                        mfc="none" if L / H < 2 else None, label=f"L = {L:g}, H = {H:g} (L/H = {L / H:g})")
+            sl = [r for r in rr if not math.isfinite(float(r["mu_M_steady"]))]
+            if sl:
+                ax.plot([float(r[xname]) for r in sl], [rel(r, "mu_M_first") for r in sl], "x", color=col, ms=6)
         ax.axhline(PLATEAU_CUT, color="0.6", lw=0.6, ls=":")
-        from matplotlib.ticker import NullFormatter
-        ax.xaxis.set_minor_formatter(NullFormatter())
         ax.set_xscale("log")
         ax.set_yscale("log")
+        ax.xaxis.set_minor_formatter(NullFormatter())
         ax.set_xlabel({"F_N": r"$F_N = P_{ext} L$", "P_ext": r"$P_{ext}$"}[xname])
-    axs[0].set_ylabel(r"$(\mu_{M,\mathrm{first}} - \mu_K)/(\mu_S - \mu_K)$")
+    axs[0].set_ylabel(r"$(\mu_M - \mu_K)/(\mu_S - \mu_K)$, after-slip cycles")
     axs[0].legend(fontsize=7, loc="lower left")
     if ranking:
         axs[1].set_title("collapse (leave-one-out rms of ln): " + ", ".join(
             f"{c['candidate']} {c['rms_loo']:.3f}" for c in ranking[:3]), fontsize=8)
-    axs[0].set_title("the first bulk slip against the normal force (dotted: the plateau cut)", fontsize=9)
+    axs[0].set_title("every shape against F_N (x: first slip of a block that then slides steadily)", fontsize=9)
     fig.tight_layout()
     return _save(fig, path)
 
@@ -537,7 +546,7 @@ def report(data: Path, out: Path) -> dict:
                     return (f"{e[y + '_a']:.4f} / {e[y + '_b']:.4f} | {100 * e[y + '_diff']:+.1f} %"
                             if math.isfinite(e[y + "_diff"]) else "– | –")
                 md.append(f"| {e['F_N']:.4g} | {cell('mu_M_first')} | {cell('mu_M_steady')} |")
-        plot_shape(allrows, rep["collapse_first"], out / "law_block_shape.png")
+        plot_shape(allrows, rep["collapse_steady"], out / "law_block_shape.png")
     # the verdicts
     allr = h10 + shape
     if allr:
@@ -598,13 +607,16 @@ def _v_amontons(am) -> str:
         parts.append(f"front spans the block (ℓ_c ≥ L − 2 elements): {word}, μ_M_first {lo['min']:.3f}–{lo['max']:.3f} (spread {100 * span:.1f} %, "
                      f"n = {lo['n']}, F_N {lo['F_N'][0]:.3g}–{lo['F_N'][1]:.3g}) against μ_S = {MU_S_REF}")
     sh = am.get("short")
+    if not sh and math.isfinite(am.get("min_front_fraction", math.nan)):
+        parts.append(f"ℓ_c ≪ L: **not reached**: the last quasi-static front before the bulk slip spans at least "
+                     f"{am['min_front_fraction']:.2f} L at every point")
     if sh:
         still = math.isfinite(sh["a"]) and sh["a"] < -0.05
         word = "**not reached**: μ_M − μ_K still falls" if still else "**holds**: μ_M − μ_K has levelled off"
         parts.append(f"ℓ_c < L/4: {word} (slope {sh['a']:.2f}); (μ_M − μ_K)/(μ_S − μ_K) = "
                      f"{sh['min_rel_excess']:.2f}–{sh['max_rel_excess']:.2f} at F_N {sh['F_N'][0]:.3g}–{sh['F_N'][1]:.3g} "
                      f"(n = {sh['n']})")
-    return "; ".join(parts) or "not measured"
+    return "; ".join(parts) if any(k in am for k in ("long", "short")) else "not measured"
 
 
 def _v_ell_c(law) -> str:

@@ -113,3 +113,18 @@ def test_the_report_from_files_writes_its_tables_and_figures(tmp_path):
     (tmp_path / "empty").mkdir()
     with pytest.raises(SystemExit):
         law_block.main(["--results", str(tmp_path / "empty"), "--out", str(tmp_path / "o2")])
+
+
+@pytest.mark.parametrize("sweep, data", [("sweep_law_block_h10.toml", "law_block_h10.csv"),
+                                         ("sweep_law_block_h20_fit.toml", "law_block_h20_fit.csv"),
+                                         ("sweep_law_block_shape_h10.toml", "law_block_shape_h10.csv")])
+def test_the_committed_results_resume_their_sweeps(sweep, data):
+    """Every finished row of a committed study file is a point of its sweep as the package resolves it now
+    (same hash): a sweep started with --resume-from on the file reruns none of them.  A changed default
+    of the model changes the hashes, and this fails until the study is rerun or the file renewed."""
+    from frictionfem.sweep import load_sweep, read_results, rows_from_csv
+    sw = load_sweep(ROOT / "models" / sweep)
+    path = ROOT / "docs" / "results" / "data" / data
+    ok = [r for r in read_results(path) if r["status"] == "ok"]
+    assert ok
+    assert len(rows_from_csv(sw, [path])) == len(ok)
