@@ -82,8 +82,8 @@ from typing import Any, Callable, Mapping
 from .schema import ConfigError
 from .io import rundir
 
-__all__ = ["Sweep", "Point", "SweepResult", "load_sweep", "sweep_from_dict", "run_sweep", "point_hash",
-           "expand_grid", "read_results", "result_columns", "RESULT_COLUMNS", "ENSEMBLE_COLUMNS", "SHEAR_COLUMNS",
+__all__ = ["Sweep", "Point", "SweepResult", "load_sweep", "sweep_from_dict", "run_sweep", "rows_from_csv",
+           "point_hash", "expand_grid", "read_results", "result_columns", "RESULT_COLUMNS", "ENSEMBLE_COLUMNS", "SHEAR_COLUMNS",
            "KINDS"]
 
 KINDS = ("block", "oned", "shear")
