@@ -69,9 +69,9 @@ def quick_sweep(name: str) -> dict:
         grid = dict(data["grid"])
     else:                      # a [[points]] list: the distinct values of each key, as a grid
         grid = {k: sorted({p[k] for p in data["points"]}) for k in data["points"][0]}
-        # the longest length alone (the fronts of short blocks do not fit inside them at the quick
-        # resolution: no range to fit); any other key at its value nearest the reference (1.0: H, ...)
-        grid = {k: (v if k == LOAD_KEY else v[-1:] if k == "geometry.L"
+        # the lengths as for a grid, from L/H = 2 up (the fronts of shorter blocks do not fit inside them at
+        # the quick resolution: no range to fit); any other key at its value nearest the reference (1.0: H)
+        grid = {k: (v if k == LOAD_KEY else [x for x in v if x >= 2.0] if k == "geometry.L"
                     else [min(v, key=lambda x: abs(x - 1.0))]) for k, v in grid.items()}
     n = QUICK_N_LOADS[kind]
     if n is not None and len(grid[LOAD_KEY]) > n:
