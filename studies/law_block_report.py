@@ -248,7 +248,7 @@ def collapse_shapes(rows, y="mu_M_first") -> list[dict]:
     return out
 
 
-def shape_table(rows, y="mu_M_first") -> list[dict]:
+def shape_table(rows) -> list[dict]:
     """Per shape: the loads, mu_M_first and mu_M_steady (with s.e. and the number of bulk slips)."""
     out = []
     for (L, H) in sorted({(r["L"], r["H"]) for r in rows}):
@@ -561,8 +561,9 @@ def report(data: Path, out: Path) -> dict:
     for v in rep["verdicts"]:
         md.append(f"| {v['claim']} | {v['h10']} | {v['h20']} |")
     md.append("")
-    _json(out / "report.json", rep)
-    (out / "report.md").write_text("\n".join(md) + "\n", encoding="utf-8")
+    from frictionfem.io.rundir import write_json_atomic, write_text_atomic
+    write_json_atomic(out / "report.json", rep)
+    write_text_atomic(out / "report.md", "\n".join(md) + "\n")
     print("\n".join(md))
     print(json.dumps({k: rep[k] for k in ("amontons", "ell_c_law") if k in rep}, indent=1, default=float))
     return rep
@@ -652,12 +653,6 @@ def verdicts(rep) -> list[dict]:
         {"claim": "μ_M = μ_K + (μ_S − μ_K)·ℓ_c/L, ℓ_c measured from the fronts (first cycle)",
          "h10": _v_ell_c(rep.get("ell_c_law")), "h20": _v_ell_c(rep.get("ell_c_law_h20"))},
     ]
-
-
-def _json(path: Path, obj) -> None:
-    tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(obj, indent=1, default=float), encoding="utf-8")
-    tmp.replace(path)
 
 
 def main(argv=None):
