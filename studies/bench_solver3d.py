@@ -1,8 +1,9 @@
 """Which sparse direct solver factorises and solves the 3D block's step matrix fastest, and in how much
 memory: SuperLU (``scipy.sparse.linalg.splu``, as :class:`frictionfem.block3d.operators.SparseFactor`
 (backend "superlu")
-calls it, and with COLAMD), CHOLMOD through ``cholespy`` and through scikit-sparse, and MKL PARDISO
-through ``pypardiso``, on blocks 4×1×1 and 1×2×1 at H/5, H/10 and H/20 (docs/results/solvers_3d.md).
+calls it, and with COLAMD), CHOLMOD through ``cholespy``, through scikit-sparse and through ``cvxopt``
+(the package's :class:`frictionfem.block3d.operators.BaseLastCholesky`), and MKL PARDISO through
+``pypardiso``, on blocks 4×1×1 and 1×2×1 at H/5, H/10 and H/20 (docs/results/solvers_3d.md).
 
 The step matrix is the one :class:`frictionfem.block3d.steppers.ImplicitStepper3D` factorises: the 3D
 operators of ``models/iwashita2023_3d.toml`` (:func:`frictionfem.block3d.operators.build_operators`) with
@@ -15,6 +16,10 @@ Every (matrix, solver) pair is measured in a fresh single-threaded process (``OM
 like): the factorisation's wall and CPU time, the median of five one-right-hand-side solves, one solve of
 100 right-hand sides at once (wall and CPU), the process's peak resident set (and the set after loading
 the matrix) and the relative residuals ‖A x − b‖/‖b‖ of the single solve and the worst of the 100.
+``t_step_solves`` is what one step of the stepper asks of the factor: two solves of a plain factor
+(trial base velocities, then the solution with the base forces), one forward and one back
+substitution of ``base_last``.  ``t_S`` is the time to the condensed base stiffness S: read off the
+factor for ``base_last``, from the base unit vectors (``--condense``) for the others.
 Solvers that are not importable are listed as not installed, with the pip command.  ``--condense`` also
 times the base condensation in each process, as ``ImplicitStepper.level`` builds it (column blocks of the
 base unit vectors, then the dense inverse), with cond(G2) and the CG iterations on G2 to 1e-10.
@@ -74,18 +79,20 @@ SOLVERS = {
     "pardiso": ("pypardiso", "pip install pypardiso", "MKL PARDISO, mtype=2 (real SPD), upper triangle"),
     "cholmod": ("sksparse", "pip install scikit-sparse; needs the system SuiteSparse library",
                 "scikit-sparse CHOLMOD (system SuiteSparse)"),
+    "base_last": ("cvxopt", "pip install cvxopt",
+                  "BaseLastCholesky: CHOLMOD through cvxopt, nested dissection of the interior, base DOFs last"),
 }
 
 #: modules a solver's measurement imports before it starts the clocks
 PRELOAD = {"splu_package": ("scipy.sparse.linalg", "frictionfem.block3d.operators"),
            "splu_colamd": ("scipy.sparse.linalg",), "cholespy": ("cholespy",), "pardiso": ("pypardiso",),
-           "cholmod": ("sksparse.cholmod",)}
+           "cholmod": ("sksparse.cholmod",), "base_last": ("cvxopt.cholmod", "frictionfem.block3d.operators")}
 
 #: the CSV's columns, in order
 COLUMNS = ["case", "L", "W", "H", "element_size", "dt", "ndof", "n", "nnz", "n_base_nodes", "n_base_dofs",
            "solver", "status", "t_factor", "cpu_factor", "t_solve1", "t_solve100", "cpu_solve100",
            "rss_loaded_mib", "rss_peak_mib", "res1", "res100", "factor_nnz", "partition_residual",
-           "t_assembly", "load1", "t_G2", "t_inv_G2", "cond_G2", "cg_iters_G2"]
+           "t_assembly", "load1", "t_G2", "t_inv_G2", "cond_G2", "cg_iters_G2", "t_step_solves", "t_S"]
 
 #: columns that always hold an integer
 INT_COLUMNS = ("ndof", "n", "nnz", "n_base_nodes", "n_base_dofs")
@@ -106,10 +113,11 @@ def build_case(shape: str, size: int, dts, sets=()):
     """The stepper's free-DOF step matrices of one block at element size H/size, one per Δt.
 
     Returns (info, mats): ``info`` the sizes and the assembly time; ``mats`` a list of
-    (dt, A_FF (CSR, full symmetric), bl (base DOFs inside F), partition_residual).
+    (dt, A_FF (CSR, full symmetric), bl (base DOFs inside F), coords (node coordinates of each DOF of F),
+    partition_residual).
     """
     from frictionfem.block3d.config import load_config
-    from frictionfem.block3d.operators import build_operators
+    from frictionfem.block3d.operators import build_operators, dof_coordinates
     from frictionfem.block3d.steppers import ImplicitStepper3D, Loading
     L, W, H = SHAPES[shape]
     es = H / size
@@ -123,6 +131,7 @@ def build_case(shape: str, size: int, dts, sets=()):
     info = dict(case=case_name(shape, size), L=L, W=W, H=H, element_size=es, ndof=ops.ndof, n=int(st.F.size),
                 n_base_nodes=ops.n_base_nodes, n_base_dofs=int(bl.size), t_assembly=t_asm,
                 divisions=(ops.nx, ops.ny, ops.nz))
+    coords = dof_coordinates(ops, st.F)
     mats = []
     for dt in dts:
         aM, aC, cu = st.coefficients(dt)
@@ -130,7 +139,7 @@ def build_case(shape: str, size: int, dts, sets=()):
         AFF = A[st.F][:, st.F].tocsr()
         AFF.sort_indices()
         pres = partition_residual(st, AFF, dt) if AFF.shape[0] <= PARTITION_CHECK_MAX else math.nan
-        mats.append((dt, AFF, bl, pres))
+        mats.append((dt, AFF, bl, coords, pres))
     return info, mats
 
 
@@ -163,9 +172,22 @@ def _rss_mib() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def _factor(A, solver: str):
-    """(solve1, solveB, info) of one solver; solveB takes an (n, k) array."""
+def _factor(A, solver: str, bl=None, coords=None):
+    """(solve1, solveB, info) of one solver; solveB takes an (n, k) array.  ``info`` may carry ``step``, a
+    step's solves (trial base velocities, then the solution with base forces), and ``schur``, the condensed
+    base stiffness, where the solver provides them itself."""
     info = {}
+    if solver == "base_last":
+        from frictionfem.block3d.operators import BaseLastCholesky
+        f = BaseLastCholesky(A, bl, coords)
+        info["factor_nnz"] = int(f.factor_nnz)
+
+        def step(r):
+            y = f.forward(r)
+            f.base_trial(y)
+            return f.finish(y, np.zeros(f.nb))
+        info["step"], info["schur"] = step, f.schur
+        return f.solve, f.solve, info
     if solver == "splu_package":
         from frictionfem.block3d.operators import SparseFactor
         f = SparseFactor(A, "superlu")
@@ -224,8 +246,9 @@ def measure(path: str, solver: str, condense: bool = False) -> dict:
     B = np.ascontiguousarray(rng.standard_normal((n, 100)))
     out = {"rss_loaded_mib": _rss_mib()}
     t0, c0 = time.perf_counter(), time.process_time()
-    solve1, solveB, info = _factor(A, solver)
+    solve1, solveB, info = _factor(A, solver, bl, z["coords"] if "coords" in z else None)
     out["t_factor"], out["cpu_factor"] = time.perf_counter() - t0, time.process_time() - c0
+    step, schur = info.pop("step", None), info.pop("schur", None)
     out.update(info)
     x = solve1(b)                                    # warm-up
     ts = []
@@ -234,14 +257,28 @@ def measure(path: str, solver: str, condense: bool = False) -> dict:
         x = solve1(b)
         ts.append(time.perf_counter() - t0)
     out["t_solve1"] = float(np.median(ts))
+    if step is not None:
+        ts = []
+        for _ in range(5):
+            t0 = time.perf_counter()
+            step(b)
+            ts.append(time.perf_counter() - t0)
+        out["t_step_solves"] = float(np.median(ts))
+        t0 = time.perf_counter()
+        schur()
+        out["t_S"] = time.perf_counter() - t0
+    else:
+        # a plain factor: the trial velocities and the final solution are two full solves
+        out["t_step_solves"] = 2.0 * out["t_solve1"]
     out["res1"] = float(np.linalg.norm(A @ x - b) / np.linalg.norm(b))
     t0, c0 = time.perf_counter(), time.process_time()
     X = solveB(B)
     out["t_solve100"], out["cpu_solve100"] = time.perf_counter() - t0, time.process_time() - c0
     out["res100"] = float(np.max(np.linalg.norm(A @ X - B, axis=0) / np.linalg.norm(B, axis=0)))
     del X
-    if condense:
+    if condense and schur is None:
         out.update(condensation(solveB, n, bl))
+        out["t_S"] = out["t_G2"] + out["t_inv_G2"]
     out["load1"] = os.getloadavg()[0]
     out["rss_peak_mib"] = _rss_mib()
     return out
@@ -320,7 +357,7 @@ def print_table(rows, condense: bool) -> None:
         print(f"\n{case}  dt = {dt:g}: n = {r0['n']}, nnz = {r0['nnz']}, base DOFs {r0['n_base_dofs']}, "
               f"assembly {r0['t_assembly']:.1f} s, partition residual {_f(r0['partition_residual'], '.1e')}")
         head = (f"  {'solver':13s} {'factor s (CPU)':>17s} {'1 RHS ms':>9s} {'100 RHS s (CPU)':>17s} "
-                f"{'peak MiB':>9s} {'residual 1 / 100':>19s}")
+                f"{'peak MiB':>9s} {'residual 1 / 100':>19s} {'step ms':>8s} {'S s':>7s}")
         if condense:
             head += f" {'G2 s':>8s} {'inv s':>7s} {'cond':>7s} {'CG':>4s}"
         print(head)
@@ -328,7 +365,8 @@ def print_table(rows, condense: bool) -> None:
         for r in ok:
             line = (f"  {r['solver']:13s} {r['t_factor']:8.2f} ({r['cpu_factor']:6.2f}) {1e3 * r['t_solve1']:9.2f} "
                     f"{r['t_solve100']:8.3f} ({r['cpu_solve100']:6.3f}) {r['rss_peak_mib']:9.0f} "
-                    f"{r['res1']:9.1e} / {r['res100']:7.1e}")
+                    f"{r['res1']:9.1e} / {r['res100']:7.1e} {_f(1e3 * r.get('t_step_solves', math.nan), '8.2f')} "
+                    f"{_f(r.get('t_S', math.nan), '7.2f')}")
             if condense:
                 line += (f" {_f(r['t_G2'], '8.2f')} {_f(r['t_inv_G2'], '7.2f')} {_f(r['cond_G2'], '7.1f')} "
                          f"{_f(r['cg_iters_G2'], '4d')}")
@@ -392,9 +430,10 @@ def main(argv=None):
                 print(f"{info['case']}: {'x'.join(map(str, info['divisions']))} elements, ndof {info['ndof']}, "
                       f"n = {info['n']}, base nodes {info['n_base_nodes']}, base DOFs {info['n_base_dofs']}, "
                       f"assembly {info['t_assembly']:.1f} s", flush=True)
-                for dt, AFF, bl, pres in mats:
+                for dt, AFF, bl, coords, pres in mats:
                     path = Path(tmp) / f"{info['case']}_dt{dt:g}.npz"
-                    np.savez(path, data=AFF.data, indices=AFF.indices, indptr=AFF.indptr, shape=AFF.shape, bl=bl)
+                    np.savez(path, data=AFF.data, indices=AFF.indices, indptr=AFF.indptr, shape=AFF.shape, bl=bl,
+                             coords=coords)
                     base = {k: v for k, v in info.items() if k != "divisions"}
                     base.update(dt=dt, nnz=int(AFF.nnz), partition_residual=pres)
                     del AFF

@@ -102,6 +102,109 @@ def test_sparse_factor_solves_the_step_matrix_with_either_backend():
         SparseFactor(A, "pardiso")
 
 
+def _step_matrix(cfg, dt=0.01):
+    """The 3D stepper's free-DOF step matrix at Δt, its base DOFs and its stepper."""
+    from frictionfem.block3d.steppers import ImplicitStepper3D, Loading
+    ops = build_operators(cfg)
+    st = ImplicitStepper3D(ops, cfg, Loading.from_config(cfg))
+    aM, aC, cu = st.coefficients(dt)
+    A = (aM * st.M + aC * ops.C + (aC * cu) * ops.K).tocsr()[st.F][:, st.F]
+    return A, np.concatenate([st.b_loc, st.bz_loc]), st
+
+
+@pytest.mark.parametrize("ordering", ["nested dissection", "amd"])
+def test_base_last_cholesky_gives_the_condensed_base_and_the_step_exactly(ordering):
+    """The base-last factor against the dense inverse of the step matrix: its Schur complement is
+    S = (Eᵀ A⁻¹ E)⁻¹, the trial base velocities (A⁻¹ b)_B, and the split solve A⁻¹ (b + E F), to round-off."""
+    from frictionfem.block3d.operators import BaseLastCholesky, dof_coordinates
+    A, bl, st = _step_matrix(_cfg(geometry={"L": 1.0, "W": 0.5, "h": 0.25}, mesh={"element_size": 0.25}))
+    coords = dof_coordinates(st.ops, st.F) if ordering == "nested dissection" else None
+    f = BaseLastCholesky(A, bl, coords)
+    assert sorted(f.perm) == list(range(A.shape[0])) and list(f.perm[-bl.size:]) == list(bl)
+    Ai = np.linalg.inv(A.toarray())
+    S = np.linalg.inv(Ai[np.ix_(bl, bl)])
+    assert np.abs(f.schur() - S).max() <= 1e-12 * np.abs(S).max()
+    rng = np.random.default_rng(0)
+    b, F = rng.standard_normal(A.shape[0]), rng.standard_normal(bl.size)
+    y = f.forward(b)
+    x_tr = Ai @ b
+    assert np.abs(f.base_trial(y) - x_tr[bl]).max() <= 1e-12 * np.abs(x_tr).max()
+    bF = b.copy()
+    bF[bl] += F
+    x = Ai @ bF
+    assert np.abs(f.finish(y, F) - x).max() <= 1e-12 * np.abs(x).max()
+    assert np.abs(f.solve(b) - x_tr).max() <= 1e-12 * np.abs(x_tr).max()
+
+
+def test_a_matrix_that_is_not_positive_definite_falls_back_to_the_plain_factor():
+    from frictionfem.block3d.operators import BaseLastCholesky, SparseFactor, factorise_sparse
+    A, bl, _ = _step_matrix(_cfg(geometry={"L": 1.0, "W": 0.5}, mesh={"element_size": 0.25}))
+    with pytest.raises(ArithmeticError):
+        BaseLastCholesky(-A, bl)
+    assert isinstance(factorise_sparse(A, bl), BaseLastCholesky)
+    f = factorise_sparse(-A, bl)
+    assert isinstance(f, SparseFactor) and f.backend == "superlu"
+
+
+def test_nested_dissection_orders_the_separator_last_and_cuts_the_fill():
+    """On a 17×9×9 grid: a permutation; the last block is the middle plane normal to the longest side (x = 8);
+    the Cholesky factor of the grid Laplacian in that order has a third fewer entries than in the
+    lexicographic (banded) order (measured: 71 150 against 107 009)."""
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as spla
+    from frictionfem.block3d.operators import nested_dissection
+    nx, ny, nz = 17, 9, 9
+    g = np.stack(np.meshgrid(np.arange(nx), np.arange(ny), np.arange(nz), indexing="ij"), -1).reshape(-1, 3)
+    o = nested_dissection(g.astype(float), leaf=4)
+    assert sorted(o) == list(range(g.shape[0]))
+    assert set(map(tuple, g[o[-ny * nz:]])) == {(8, j, k) for j in range(ny) for k in range(nz)}
+
+    def lap(n):
+        return sp.diags([-1.0, 2.0, -1.0], [-1, 0, 1], shape=(n, n))
+    I = [sp.identity(n) for n in (nx, ny, nz)]
+    A = (sp.kron(sp.kron(lap(nx), I[1]), I[2]) + sp.kron(sp.kron(I[0], lap(ny)), I[2])
+         + sp.kron(sp.kron(I[0], I[1]), lap(nz)) + 0.1 * sp.identity(g.shape[0])).tocsc()
+
+    def fill(p):
+        lu = spla.splu(A[p][:, p].tocsc(), permc_spec="NATURAL", diag_pivot_thresh=0.0)
+        return lu.L.nnz
+    assert fill(o) < 0.75 * fill(np.arange(g.shape[0]))
+
+
+def test_the_base_last_factor_and_the_plain_factor_step_the_same(monkeypatch):
+    """The stepper's two ways to the same equations (the base-last factor's split solves and Schur
+    complement; a plain factor's two solves and condensation from the base unit vectors) run the same
+    steps and give the same μ_M_first to 1e-9."""
+    from frictionfem.block3d import steppers
+    from frictionfem.block3d.operators import SparseFactor
+    cfg = _cfg(geometry={"L": 1.0, "W": 0.5, "h": 0.25}, mesh={"element_size": 0.25})
+    a = simulate(cfg).summary
+    monkeypatch.setattr(steppers.ImplicitStepper3D, "factorise",
+                        staticmethod(lambda A, bl=None, coords=None: SparseFactor(A)))
+    b = simulate(cfg).summary
+    assert a["n_steps"] == b["n_steps"]
+    assert a["mu_M_first"] == pytest.approx(b["mu_M_first"], rel=1e-9)
+
+
+@pytest.mark.parametrize("scheme", ["bdf2", "theta"])
+def test_force_balance_and_energy_budget_of_a_3d_run(scheme):
+    """To a bulk slip of a 2×0.5×1 block: F_T + Σ f_x − d/dt(x-momentum) = 0 at every recorded step (to
+    1e-9 F_N); work in = elastic + kinetic + viscous + friction within 1 % (BDF2's own dissipation is the
+    residual), and the θ-scheme's discrete energy identity, its numerical dissipation booked, to 1e-8."""
+    cfg = _cfg(geometry={"L": 2.0, "W": 0.5, "h": 0.25}, mesh={"element_size": 0.25}, solver={"scheme": scheme})
+    res = simulate(cfg)
+    s, h = res.summary, res.history
+    assert s["n_slip_events"] == 1
+    assert h["force_balance"].size > 50
+    assert np.max(np.abs(h["force_balance"])) <= 1e-9 * s["F_N"]
+    e = s["energy"]
+    assert e["work_in"] > 0 and e["friction"] > 0 and e["viscous"] > 0 and e["elastic"] > 0
+    assert abs(e["residual_rel_physical"]) <= 0.01
+    if scheme == "theta":
+        assert e["numerical"] > 0
+        assert abs(e["residual_rel"]) <= 1e-8
+
+
 def test_viscous_pair_is_the_three_dimensional_deviator():
     """C is the elasticity operator of (λ_v, μ_v) = (η2 − (2/3)η1, η1), and of (η2, η1) for "full"."""
     cfg = _cfg(mesh={"element_size": 0.5}, geometry={"W": 1.0}, material={"eta1": 1.2, "eta2": 0.9})

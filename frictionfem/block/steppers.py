@@ -248,9 +248,16 @@ class ImplicitStepper:
         ops = self.ops
         t0 = time.perf_counter()
         A = (aM * self.M + aC * ops.C + (aC * cu) * ops.K).tocsr()
-        lu = self.factorise(A[self.F][:, self.F])
-        t1 = time.perf_counter()
         bl = np.concatenate([self.b_loc, self.bz_loc])
+        lu = self._factorise(A[self.F][:, self.F], bl)
+        t1 = time.perf_counter()
+        APF = A[self.P][:, self.F].tocsr()
+        APP = A[self.P][:, self.P].tocsr()
+        if hasattr(lu, "schur"):
+            # a factor with the base last gives S as L_BB L_BBᵀ and its own split solves (no A⁻¹E)
+            S = lu.schur()
+            return self._keep_level(k, t0, t1, dict(dt=dt, lu=lu, S=S, APF=APF, APP=APP, X=None, bl=bl,
+                                                    coef=(aM, aC, cu)))
         nbl = bl.size
         # G2 = Eᵀ A⁻¹ E, the base block of A⁻¹, from back-substitutions of the unit vectors of
         # the base DOFs; in column blocks, so the transient stays below 2·condense_bytes even
@@ -272,19 +279,26 @@ class ImplicitStepper:
                 X[:, j0:j1] = Xb
             del Eb, Xb
         del blocks
-        APF = A[self.P][:, self.F].tocsr()
-        APP = A[self.P][:, self.P].tocsr()
         G2 = 0.5 * (G2 + G2.T)
         S = np.linalg.inv(G2)
         S = 0.5 * (S + S.T)
+        # keep A⁻¹E (dense) when small: then the trial base velocities are Xᵀb and a step
+        # needs a single back-substitution
+        return self._keep_level(k, t0, t1, dict(dt=dt, lu=lu, S=S, APF=APF, APP=APP, X=X, bl=bl,
+                                                coef=(aM, aC, cu)))
+
+    def _factorise(self, A_FF, bl):
+        """The factor of the step matrix on the free DOFs (``bl``: the base DOFs in it, which a subclass's
+        factor may order last)."""
+        return self.factorise(A_FF)
+
+    def _keep_level(self, k, t0, t1, lev):
+        """Time, count and cache a ladder level (factorised at t0..t1, condensed up to now)."""
         t2 = time.perf_counter()
         self.timing["factorise"] += t1 - t0
         self.timing["condense"] += t2 - t1
         self.n_factorisations += 1
-        # keep A⁻¹E (dense) when small: then the trial base velocities are Xᵀb and a step
-        # needs a single back-substitution
-        lev = {"dt": dt, "lu": lu, "S": S, "APF": APF, "APF_T": APF.T.tocsr(), "APP": APP, "X": X, "bl": bl,
-               "coef": (aM, aC, cu)}
+        lev["APF_T"] = lev["APF"].T.tocsr()
         self._cache[k] = lev
         return lev
 
@@ -375,10 +389,16 @@ class ImplicitStepper:
     def _solve_base(self, lev, bF, vz_target, v0, s0, P1, t1):
         """Trial base velocities, the condensed base solve, the final free velocities."""
         ts = time.perf_counter()
-        if lev["X"] is not None:
+        lu = lev["lu"]
+        split = hasattr(lu, "forward")
+        if split:
+            # one forward substitution now, one back substitution after the base solve
+            y = lu.forward(bF)
+            V_tr = lu.base_trial(y)
+        elif lev["X"] is not None:
             V_tr = lev["X"].T @ bF
         else:
-            V_tr = lev["lu"].solve(bF)[lev["bl"]]
+            V_tr = lu.solve(bF)[lev["bl"]]
         ti = time.perf_counter()
         law, mu_S, mu_K, v_c = self._fargs
         sol = self.base_solve(V_tr, vz_target, lev["S"], v0, s0, law, mu_S, mu_K, v_c,
@@ -386,10 +406,13 @@ class ImplicitStepper:
         tf = time.perf_counter()
         if not self.unilateral and P1 > 0 and np.any(sol.N < 0.0):
             self._tensile(int(np.argmin(sol.N)), sol.N, t1)
-        rhsF = bF.copy()
-        rhsF[self.b_loc] += sol.f
-        rhsF[self.bz_loc] += sol.N
-        vF = lev["lu"].solve(rhsF)
+        if split:
+            vF = lu.finish(y, np.concatenate([sol.f, sol.N]))
+        else:
+            rhsF = bF.copy()
+            rhsF[self.b_loc] += sol.f
+            rhsF[self.bz_loc] += sol.N
+            vF = lu.solve(rhsF)
         te = time.perf_counter()
         self.timing["solve"] += (ti - ts) + (te - tf)
         self.timing["interface"] += tf - ti

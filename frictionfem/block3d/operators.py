@@ -41,7 +41,7 @@ from skfem.models.elasticity import linear_elasticity
 from ..block.operators import NodalDofs, elastic_lame, lumped_mass, mesh_divisions, unit_face_loads, viscous_lame
 
 __all__ = ["Block3DOperators", "build_operators", "mesh_divisions_3d", "cell_stress", "SparseFactor",
-           "factorise_sparse"]
+           "BaseLastCholesky", "factorise_sparse", "nested_dissection", "dof_coordinates"]
 
 
 @dataclass
@@ -297,17 +297,193 @@ class SparseFactor:
         return x
 
 
-def factorise_sparse(A: sp.spmatrix) -> SparseFactor:
-    """A solver object with ``.solve(b)`` for an SPD sparse matrix (:class:`SparseFactor`).
+class BaseLastCholesky:
+    """Supernodal Cholesky factor P A Pᵀ = L Lᵀ (CHOLMOD through ``cvxopt``) of the SPD step matrix with the base
+    DOFs ordered last, which makes the condensed base problem a by-product of the factor.
+
+    The ordering is a nested dissection of the interior DOFs by their coordinates
+    (:func:`nested_dissection`; AMD when no coordinates are given), then the base DOFs in the order given.
+    With the base block last, L = [[L_II, 0], [L_BI, L_BB]], and for the base unit vectors E:
+
+    * the dynamic stiffness of the base is S = (Eᵀ A⁻¹ E)⁻¹ = L_BB L_BBᵀ (:meth:`schur`), read off the
+      factor instead of one back-substitution per base DOF;
+    * a step's trial base velocities (A⁻¹ b)_B = L_BB⁻ᵀ y_B with y = L⁻¹ P b (:meth:`forward`,
+      :meth:`base_trial`): a forward substitution only;
+    * the step's solution with the base forces F added, A x = b + E F, is x = Pᵀ L⁻ᵀ (y + [0; L_BB⁻¹ F])
+      (:meth:`finish`): a back substitution only.
+
+    A step so costs one forward and one back substitution instead of two full solves.
+
+    Parameters
+    ----------
+    A : scipy.sparse matrix
+        symmetric positive definite (n × n).
+    base : numpy.ndarray
+        indices of the base DOFs in A, in the order of the condensed problem.
+    coords : numpy.ndarray, optional
+        (n, 3) coordinates of each DOF's node, for the nested dissection of the interior.
+
+    Raises
+    ------
+    ArithmeticError
+        when CHOLMOD finds A not positive definite (the caller falls back to :class:`SparseFactor`).
+    """
+
+    def __init__(self, A: sp.spmatrix, base: np.ndarray, coords: np.ndarray | None = None):
+        from cvxopt import amd, cholmod, matrix, spmatrix
+        A = sp.csc_matrix(A)
+        n = A.shape[0]
+        base = np.asarray(base, dtype=np.int64)
+        self.n, self.nb = n, base.size
+        is_base = np.zeros(n, bool)
+        is_base[base] = True
+        inter = np.flatnonzero(~is_base)
+        if coords is not None:
+            # at L/H = 4, W/H = 1, H/10: 6.9 M entries in L against 13.4 M with AMD, forward and back
+            # substitution 8.4 against 15.5 ms
+            oI = nested_dissection(np.asarray(coords, dtype=np.float64)[inter])
+        elif inter.size:
+            AII = sp.tril(A[inter][:, inter]).tocoo()
+            oI = np.array(amd.order(spmatrix(AII.data, AII.row.astype(np.int32), AII.col.astype(np.int32),
+                                             AII.shape)), dtype=np.int64).ravel()
+        else:
+            oI = np.zeros(0, np.int64)
+        self.perm = np.concatenate([inter[oI], base])
+        Ap = sp.tril(A[self.perm][:, self.perm]).tocoo()
+        Ac = spmatrix(Ap.data, Ap.row.astype(np.int32), Ap.col.astype(np.int32), Ap.shape)
+        saved = dict(cholmod.options)
+        # supernodal: an L Lᵀ factor (no D); the given ordering only (nmethods 1: CHOLMOD would otherwise also try
+        # AMD on the whole matrix and keep the better) and no postordering, so the base stays last
+        cholmod.options.update({"supernodal": 2, "postorder": False, "nmethods": 1})
+        p = matrix(np.arange(n, dtype=np.int32).tolist(), tc="i")
+        try:
+            # cvxopt reads L out only by converting the factor in place (it is then no longer
+            # usable for solves): one factor for reading the base block, a second for solving
+            F = cholmod.symbolic(Ac, p=p)
+            cholmod.numeric(Ac, F)
+            L = cholmod.getfactor(F)
+            del F
+            self.factor_nnz = len(L)
+            c0 = n - self.nb
+            self.L_BB = np.array(matrix(L[c0:, c0:]))
+            del L
+            self._F = cholmod.symbolic(Ac, p=p)
+            cholmod.numeric(Ac, self._F)
+        finally:
+            cholmod.options.clear()
+            cholmod.options.update(saved)
+        self._cholmod = cholmod
+        self._buf = matrix(0.0, (n, 1))
+        self._y = np.asarray(self._buf).ravel()
+
+    def _solve_in_place(self, x: np.ndarray, sys: int) -> np.ndarray:
+        self._y[:] = x
+        self._cholmod.solve(self._F, self._buf, sys=sys)
+        return self._y.copy()
+
+    def schur(self) -> np.ndarray:
+        """S = L_BB L_BBᵀ: the dense stiffness of the base DOFs with the interior condensed out (base order)."""
+        S = self.L_BB @ self.L_BB.T
+        return 0.5 * (S + S.T)
+
+    def forward(self, b: np.ndarray) -> np.ndarray:
+        """y = L⁻¹ P b (in the factor's order)."""
+        return self._solve_in_place(np.asarray(b, dtype=np.float64)[self.perm], 4)
+
+    def base_trial(self, y: np.ndarray) -> np.ndarray:
+        """(A⁻¹ b)_B = L_BB⁻ᵀ y_B from y = :meth:`forward` (b)."""
+        from scipy.linalg import solve_triangular
+        return solve_triangular(self.L_BB, y[self.n - self.nb:], lower=True, trans="T", check_finite=False)
+
+    def finish(self, y: np.ndarray, F_base: np.ndarray) -> np.ndarray:
+        """x solving A x = b + E F_base, from y = :meth:`forward` (b)."""
+        from scipy.linalg import solve_triangular
+        z = y.copy()
+        z[self.n - self.nb:] += solve_triangular(self.L_BB, F_base, lower=True, check_finite=False)
+        xp = self._solve_in_place(z, 5)
+        x = np.empty(self.n)
+        x[self.perm] = xp
+        return x
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        """Solve A x = b; ``b`` of shape (n,) or (n, k)."""
+        b = np.asarray(b, dtype=np.float64)
+        if b.ndim == 2:
+            return np.column_stack([self.solve(b[:, j]) for j in range(b.shape[1])])
+        return self.finish(self.forward(b), np.zeros(self.nb))
+
+
+def dof_coordinates(ops: "Block3DOperators", dofs: np.ndarray) -> np.ndarray:
+    """(len(dofs), 3) coordinates of the node of each DOF in ``dofs``."""
+    nd = ops.basis.nodal_dofs
+    node_of = np.empty(ops.ndof, dtype=np.int64)
+    for c in range(nd.shape[0]):
+        node_of[nd[c]] = np.arange(nd.shape[1])
+    return ops.mesh.p.T[node_of[np.asarray(dofs)]]
+
+
+def nested_dissection(coords: np.ndarray, leaf: int = 16) -> np.ndarray:
+    """A nested-dissection ordering of points on a tensor grid (George's ordering of a grid): split the
+    points at the middle grid plane normal to the longest extent, order the two halves recursively, then
+    the plane (the separator); sets of at most ``leaf`` points, or spanning fewer than 3 planes, keep their order.
+
+    Parameters
+    ----------
+    coords : numpy.ndarray
+        (n, d) coordinates; DOFs of one node share its coordinates and so stay together.
+    leaf : int
+        the size below which a set is not split.
+
+    Returns
+    -------
+    numpy.ndarray
+        a permutation of ``range(n)``: the elimination order.
+    """
+    X = np.round(np.asarray(coords, dtype=np.float64), 9)
+    out = []
+    stack = [(np.arange(X.shape[0]), False)]
+    while stack:
+        idx, emit = stack.pop()
+        if emit or idx.size <= leaf:
+            out.append(idx)
+            continue
+        P = X[idx]
+        ax = int(np.argmax(P.max(axis=0) - P.min(axis=0)))
+        planes = np.unique(P[:, ax])
+        if planes.size < 3:
+            out.append(idx)
+            continue
+        mid = planes[planes.size // 2]
+        c = P[:, ax]
+        # popped last-in first-out: the left half, then the right half, then the separator
+        stack += [(idx[c == mid], True), (idx[c > mid], False), (idx[c < mid], False)]
+    return np.concatenate(out) if out else np.zeros(0, np.int64)
+
+
+def factorise_sparse(A: sp.spmatrix, base: np.ndarray | None = None, coords: np.ndarray | None = None):
+    """A factor of an SPD sparse matrix with ``.solve(b)``: with ``base`` given, the base-last Cholesky factor
+    (:class:`BaseLastCholesky`), whose split solves and Schur complement the stepper uses; otherwise, or
+    where CHOLMOD refuses the matrix there, :class:`SparseFactor`.
 
     Parameters
     ----------
     A : scipy.sparse matrix
         symmetric positive definite.
+    base : numpy.ndarray, optional
+        the base DOFs of the condensed problem, in its order.
+    coords : numpy.ndarray, optional
+        (n, 3) coordinates of each DOF's node (the ordering of the interior, :func:`nested_dissection`).
 
     Returns
     -------
-    SparseFactor
+    BaseLastCholesky or SparseFactor
         its factor.
     """
+    if base is not None:
+        try:
+            return BaseLastCholesky(A, base, coords)
+        except (ArithmeticError, ImportError):
+            # not positive definite, or cvxopt not installed (it is GPL-licensed; a user may leave it out):
+            # the plain factor and the condensation from the base unit vectors give the same steps, slower
+            pass
     return SparseFactor(A)

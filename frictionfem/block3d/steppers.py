@@ -2,8 +2,10 @@
 (its step-size ladder, controller, BDF2 / θ update and exact-stick condensation), with what
 differs in 3D swapped in:
 
-* the step matrix is factorised by a sparse direct factor (:func:`.operators.factorise_sparse`):
-  the band of a 3D mesh grows with its cross-section;
+* the step matrix is factorised by a sparse Cholesky factor with the base DOFs ordered last
+  (:func:`.operators.factorise_sparse`, :class:`.operators.BaseLastCholesky`): the band of a 3D mesh grows
+  with its cross-section, and with the base last the condensed base stiffness is read off the factor and a
+  step's two solves become one forward and one back substitution;
 * the base DOFs are [tangential (x, y); normal] per friction node (:class:`.operators.Block3DOperators`)
   and the condensed base solve is the vector friction solve (:func:`.interface.solve_vector_interface`);
 * F_N = P_ext·L·W (total forces);
@@ -19,7 +21,7 @@ from __future__ import annotations
 from ..block.interface import TensileContact
 from ..block.steppers import ImplicitStepper, Loading
 from .interface import solve_vector_interface
-from .operators import factorise_sparse
+from .operators import dof_coordinates, factorise_sparse
 
 __all__ = ["ImplicitStepper3D", "Loading"]
 
@@ -40,6 +42,14 @@ class ImplicitStepper3D(ImplicitStepper):
     fused = False
     factorise = staticmethod(factorise_sparse)
     base_solve = staticmethod(solve_vector_interface)
+
+    def _factorise(self, A_FF, bl):
+        """The base-last Cholesky factor (:func:`.operators.factorise_sparse` with the base DOFs): its Schur
+        complement is the condensed base stiffness, and a step needs one forward and one back substitution."""
+        if getattr(self, "_coords_F", None) is None:
+            # for the nested-dissection ordering of the interior
+            self._coords_F = dof_coordinates(self.ops, self.F)
+        return self.factorise(A_FF, bl, self._coords_F)
 
     def normal_load(self) -> float:
         """F_N = P_ext·L·W, the total nominal normal load."""
