@@ -3,7 +3,7 @@
 A sweep file (TOML)::
 
     base = "models/otsuki2013_2d.toml"   # the model file every point starts from
-    kind = "block"                       # "block" (2D FEM), "oned" (1D sheet) or "shear" (granular layer)
+    kind = "block"                       # "block" (2D FEM), "block3d" (3D FEM), "oned" (1D sheet) or "shear"
     out = "runs/sweeps/load"             # optional; the CLI's --out wins
     description = "free text"            # optional
     ensemble = 4                         # optional, block only: every point an ensemble of 4 runs
@@ -23,8 +23,13 @@ A sweep file (TOML)::
     # "geometry.L" = 4.0
 
 Defaults added by the sweep unless the sweep file sets the key itself (in ``[set]``, ``[grid]``
-or ``[[points]]``): for ``kind = "block"`` ``loading.n_slip_events = max(base value, 4)`` (so
+or ``[[points]]``): for ``kind = "block"`` and ``"block3d"`` ``loading.n_slip_events = max(base value, 4)`` (so
 that ``mu_M_steady`` averages >= 3 cycles) and ``output.vtk = false``; for the other kinds nothing.
+
+``kind = "block3d"`` (the 3D block, :mod:`frictionfem.block3d`): the keys are the 3D model's; a row holds
+:data:`BLOCK3D_COLUMNS` (F_N = P_ext·L·W, μ_M first and steady, the critical area A_c/(LW) of the first bulk
+slip, its quasi-static analogue and that area's extent along x over L, first and mean over the cycles, and
+the first bulk slip's nucleation point).
 Every point's resolved configuration is validated before anything runs.
 
 ``kind = "shear"`` (the sheared granular layer, :mod:`frictionfem.granular.shear`): the keys are the
@@ -84,9 +89,10 @@ from .io import rundir
 
 __all__ = ["Sweep", "Point", "SweepResult", "load_sweep", "sweep_from_dict", "run_sweep", "rows_from_csv",
            "point_hash", "expand_grid", "read_results", "result_columns", "RESULT_COLUMNS", "ENSEMBLE_COLUMNS", "SHEAR_COLUMNS",
+           "BLOCK3D_COLUMNS",
            "KINDS"]
 
-KINDS = ("block", "oned", "shear")
+KINDS = ("block", "block3d", "oned", "shear")
 TOP_KEYS = ("base", "kind", "out", "description", "set", "grid", "points", "ensemble", "perturbation",
             "ensemble_seed")
 #: result columns after the varied parameters
@@ -103,6 +109,11 @@ SHEAR_COLUMNS = ("W", "k", "v", "n_free", "n_events", "n_events_from_stick", "st
                  "beta_force", "beta_force_err", "beta_force_n", "beta_displacement", "beta_displacement_err",
                  "beta_displacement_n", "F_mean", "F_mean_sem", "F_max_mean", "F_max_sem", "friction_coefficient",
                  "status", "error", "wall_time_s", "hash", "run_dir")
+#: result columns of a 3D block sweep (after the varied parameters)
+BLOCK3D_COLUMNS = ("F_N", "P_ext", "L", "W", "H", "mu_S", "mu_K", "mu_M_first", "mu_M_steady", "mu_M_steady_stderr",
+                   "A_c_over_LW", "A_c_qs_over_LW", "A_c_qs_x_extent", "A_c_qs_over_LW_mean", "A_c_qs_x_extent_mean",
+                   "nucleation_x", "nucleation_y", "n_precursors", "n_slip_events", "n_steps", "stop_reason", "status",
+                   "error", "wall_time_s", "hash", "run_dir")
 BLOCK_MIN_SLIP_EVENTS = 4
 #: columns of results.csv that are always text
 TEXT_COLUMNS = ("status", "error", "stop_reason", "hash", "run_dir")
@@ -115,6 +126,8 @@ TEXT_COLUMNS = ("status", "error", "stop_reason", "hash", "run_dir")
 def _validate(kind: str, raw: dict):
     if kind == "block":
         from .block.config import validate
+    elif kind == "block3d":
+        from .block3d.config import validate
     elif kind == "shear":
         from .granular.shear.config import validate
     else:
@@ -123,9 +136,12 @@ def _validate(kind: str, raw: dict):
 
 
 def _known_keys(kind: str) -> dict[str, tuple[str, ...]]:
-    if kind == "block":
-        from .block.config import SECTIONS
+    if kind in ("block", "block3d"):
         from dataclasses import fields
+        if kind == "block":
+            from .block.config import SECTIONS
+        else:
+            from .block3d.config import SECTIONS
         return {s: tuple(f.name for f in fields(c)) for s, c in SECTIONS.items()}
     if kind == "shear":
         from .granular.shear.config import SCHEMA
@@ -308,7 +324,7 @@ def sweep_from_dict(data: Mapping[str, Any], origin: str | Path = "<sweep>", bas
         combos, varied = [{}], []
     # defaults of the sweep (unless set explicitly anywhere in the sweep file)
     defaults: dict = {}
-    if kind == "block":
+    if kind in ("block", "block3d"):
         if "loading.n_slip_events" not in fixed and "loading.n_slip_events" not in varied:
             n0 = raw_base.get("loading", {}).get("n_slip_events", 3)
             defaults["loading.n_slip_events"] = max(int(n0), BLOCK_MIN_SLIP_EVENTS)
@@ -388,6 +404,11 @@ def _run_block(cfg, out: Path):
     return simulate(cfg, out=out, force=True, progress=False)
 
 
+def _run_block3d(cfg, out: Path):
+    from .block3d.run import simulate
+    return simulate(cfg, out=out, force=True, progress=False)
+
+
 def _run_oned(cfg, out: Path):
     from .oned.run import run_oned
     return run_oned(cfg, out, force=True, progress=False)
@@ -405,7 +426,7 @@ def _run_block_ensemble(cfg, out: Path, ensemble: tuple):
 
 
 #: kind -> callable(cfg, run_dir) that writes the run folder (summary.json last); tests may patch it
-RUNNERS: dict[str, Callable] = {"block": _run_block, "oned": _run_oned, "shear": _run_shear}
+RUNNERS: dict[str, Callable] = {"block": _run_block, "block3d": _run_block3d, "oned": _run_oned, "shear": _run_shear}
 #: kind -> callable(cfg, run_dir, (n, perturbation, seed)) that writes an ensemble folder (ensemble.json last)
 ENSEMBLE_RUNNERS: dict[str, Callable] = {"block": _run_block_ensemble}
 
@@ -462,6 +483,8 @@ def result_columns(sw: Sweep) -> tuple[str, ...]:
     :data:`ENSEMBLE_COLUMNS` for an ensemble sweep; :data:`SHEAR_COLUMNS` for ``kind = "shear"``."""
     if sw.kind == "shear":
         return SHEAR_COLUMNS
+    if sw.kind == "block3d":
+        return BLOCK3D_COLUMNS
     return RESULT_COLUMNS + (ENSEMBLE_COLUMNS if sw.ensemble is not None else ())
 
 
@@ -512,6 +535,39 @@ def _shear_row(sw: Sweep, p: Point, rd: Path, row: dict) -> dict:
     return row
 
 
+def _block3d_row(p: Point, rd: Path, row: dict) -> dict:
+    cfg = p.config
+    g = cfg.geometry
+    row.update({c: math.nan for c in BLOCK3D_COLUMNS})
+    row.update({"P_ext": cfg.loading.P_ext, "L": g.L, "W": g.W, "H": g.H, "mu_S": cfg.friction.mu_S,
+                "mu_K": cfg.friction.mu_K, "F_N": cfg.loading.P_ext * g.L * g.W, "hash": p.hash, "run_dir": str(rd),
+                "error": "", "stop_reason": "", "status": "pending"})
+    s = _finished(rd, "summary.json", row)
+    if s is None:
+        return row
+
+    def values(key, scale=1.0):
+        return [_f(x) / scale for x in (s.get(key) or [])]
+
+    def first(v):
+        return v[0] if v else math.nan
+
+    def mean(v):
+        v = [x for x in v if math.isfinite(x)]
+        return sum(v) / len(v) if v else math.nan
+    ev = (s.get("events") or [{}])[0]
+    qa, qx = values("A_c_quasi_static_over_LW"), values("A_c_quasi_static_x_extent", g.L)
+    row.update({"F_N": _f(s.get("F_N")), "mu_M_first": _f(s.get("mu_M_first")), "mu_M_steady": _f(s.get("mu_M_steady")),
+                "mu_M_steady_stderr": _f(s.get("mu_M_steady_stderr")), "A_c_over_LW": first(values("A_c_over_LW")),
+                "A_c_qs_over_LW": first(qa), "A_c_qs_x_extent": first(qx),
+                "A_c_qs_over_LW_mean": mean(qa), "A_c_qs_x_extent_mean": mean(qx),
+                "nucleation_x": _f(ev.get("nucleation_x")), "nucleation_y": _f(ev.get("nucleation_y")),
+                "n_precursors": _f(s.get("n_precursors")), "n_slip_events": _f(s.get("n_slip_events")),
+                "n_steps": _f(s.get("n_steps")), "stop_reason": str(s.get("stop_reason", "")),
+                "wall_time_s": _f(s.get("wall_time_s")), "status": "ok"})
+    return row
+
+
 def _ensemble_row(rd: Path, row: dict) -> dict:
     e = _finished(rd, "ensemble.json", row)
     if e is None:
@@ -545,6 +601,8 @@ def point_row(sw: Sweep, p: Point, out: Path) -> dict:
         row.setdefault(k, _get(cfg, k))
     if sw.kind == "shear":
         return _shear_row(sw, p, rd, row)
+    if sw.kind == "block3d":
+        return _block3d_row(p, rd, row)
     row.update({c: math.nan for c in result_columns(sw)})
     row.update({"P_ext": cfg.loading.P_ext, "L": cfg.geometry.L, "mu_S": cfg.friction.mu_S,
                 "mu_K": cfg.friction.mu_K, "F_N": cfg.loading.P_ext * cfg.geometry.L, "hash": p.hash,

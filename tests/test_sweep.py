@@ -365,3 +365,29 @@ def test_exponent_regression(name, tmp_path):
     print(msg)
     assert g["range"]["n_points"] == e["n_points_in_range"], msg
     assert abs(g["a"] - e["a"]) <= e["tolerance"], msg
+
+
+def test_a_block3d_sweep_runs_resumes_and_writes_the_3d_columns(tmp_path):
+    """kind = "block3d": the 3D model's keys are checked, the 2D block's defaults are added, the rows carry
+    F_N = P_ext·L·W and the critical area, and a rerun skips the finished points."""
+    from frictionfem.sweep import BLOCK3D_COLUMNS, result_columns
+    data = {"base": str(ROOT / "models" / "iwashita2023_3d.toml"), "kind": "block3d",
+            "set": {"mesh.element_size": 0.25, "geometry.L": 1.0, "geometry.W": 0.5, "loading.V": 1e-4,
+                    "loading.ramp_time": 5.0, "loading.preload_time": 5.0, "loading.n_slip_events": 1,
+                    "output.plots": False},
+            "grid": {"loading.P_ext": [0.004, 0.008]}}
+    sw = sweep_from_dict(data)
+    assert sw.fixed["output.vtk"] is False and result_columns(sw) == BLOCK3D_COLUMNS
+    res = run_sweep(sw, out=tmp_path, progress=False)
+    assert res.n_failed == 0
+    rows = read_results(tmp_path / "results.csv")
+    assert len(rows) == 2
+    for r in rows:
+        assert float(r["F_N"]) == pytest.approx(float(r["P_ext"]) * 1.0 * 0.5)
+        assert 0.1 < float(r["mu_M_first"]) <= 0.38
+        assert 0 < float(r["A_c_over_LW"]) <= 1 and r["status"] == "ok"
+    again = run_sweep(sw, out=tmp_path, progress=False)
+    assert again.n_skipped == 2
+    bad = dict(data, set=dict(data["set"], **{"geometry.depth": 1.0}))
+    with pytest.raises(ConfigError, match="geometry.depth"):
+        sweep_from_dict(bad)

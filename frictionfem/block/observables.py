@@ -99,6 +99,16 @@ def add_step_work(W: dict, s) -> None:
     W["numerical"] += s.dD_num
 
 
+def steady_mu_M(mu_M) -> tuple[float, float]:
+    """(mean, standard error) of μ_M over the cycles after the first (NaN where there are too few)."""
+    steady = list(mu_M)[1:]
+    if not steady:
+        return math.nan, math.nan
+    ms = float(np.mean(steady))
+    se = float(np.std(steady, ddof=1) / math.sqrt(len(steady))) if len(steady) > 1 else math.nan
+    return ms, se
+
+
 def mu_M_flags(mu_M, mu_S: float) -> list[str]:
     """The cycles whose peak F_T/F_N exceeds the local static coefficient μ_S (by more than 0.1 %): such a
     peak carries inertia of the block and is not a static friction coefficient; it is flagged, not hidden
@@ -510,12 +520,7 @@ class Observer:
             keep = e > 0.0
             ell_c_2l.append(two_line_front(r[keep], e[keep]) * self.L if keep.sum() >= 6 else math.nan)
         flags = mu_M_flags(mu_M, float(getattr(self.cfg.friction, "mu_S", math.nan)))
-        steady = mu_M[1:]
-        if steady:
-            ms = float(np.mean(steady))
-            se = float(np.std(steady, ddof=1) / math.sqrt(len(steady))) if len(steady) > 1 else math.nan
-        else:
-            ms, se = math.nan, math.nan
+        ms, se = steady_mu_M(mu_M)
         return {
             "mu_M": mu_M,
             "U_at_mu_M": [c.peak_U for c in done],

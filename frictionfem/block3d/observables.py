@@ -67,7 +67,7 @@ import math
 
 import numpy as np
 
-from ..block.observables import Observer as _Observer2D, add_step_work, mu_M_flags
+from ..block.observables import Observer as _Observer2D, add_step_work, mu_M_flags, steady_mu_M
 
 __all__ = ["Observer3D", "HISTORY_COLUMNS", "PRECURSOR_COLUMNS", "SLIP_THRESHOLD", "STUCK", "SLIPPING", "LIFTED"]
 
@@ -122,7 +122,7 @@ class Observer3D:
         self.maps: list[dict] = []          # per bulk slip: the base just before, at its start and at its end
         self.precursor_maps: list[dict] = []    # per catalogued precursor: the base at its largest A
         self.A_prev = 0.0
-        self._qs = (math.nan, math.nan, math.nan)     # (A, t, ratio) at the last quasi-static step
+        self._qs = (math.nan,) * 5      # (A, t, ratio, x-extent, y-extent) at the last quasi-static step
         # the quasi-static precursor creeps at about the rod speed (as in 2D)
         self.fast_rate = min(cfg.friction.v_c, 10.0 * cfg.loading.V)
         self.n_steps = 0
@@ -132,6 +132,7 @@ class Observer3D:
         self.min_precursor_area = 2.0 * (ops.L / ops.nx) * (ops.W / ops.ny)
         self._ep: dict | None = None        # the open precursor episode
         self._un_prev = np.zeros(self.nb, dtype=bool)
+        self._since = np.full(self.nb, np.nan)
         self._s_prev = None                 # the step before (for the map just before a bulk slip)
         self._u0 = np.zeros(ops.base_x.size)    # base tangential displacement at the start of the push
         self.W = {"rod": 0.0, "top": 0.0, "viscous": 0.0, "friction": 0.0, "numerical": 0.0}
@@ -194,6 +195,10 @@ class Observer3D:
         ratio = s.F_T / self.F_N
         speed = self.slip_rate(s)
         un = self.unstuck(s, speed)
+        # the time each node's current unstuck spell began (NaN while stuck): the switch times of a front
+        since = self._since
+        since[un & ~np.isfinite(since)] = s.t
+        since[~un] = np.nan
         A, ax, ay = self.slipped(un)
         n_un = int(np.count_nonzero(un))
         n_lifted = int(np.count_nonzero(s.state == 2))
@@ -210,8 +215,9 @@ class Observer3D:
         elif self.in_event and n_un < 0.5 * self.nb:
             self._bulk_end(s)
         if pushing and not self.in_event and vmax <= self.fast_rate:
-            self._qs = (A, s.t, ratio)
+            self._qs = (A, s.t, ratio, ax, ay)
         self.A_prev = A
+        self._ext_prev = (ax, ay)
         self._un_prev = un
         self._s_prev = s
         self._count_phase(pushing, n_un, n_lifted, vmax)
@@ -263,15 +269,18 @@ class Observer3D:
     def _bulk_start(self, s, ratio) -> None:
         self.in_event = True
         ep = self._ep or {}
-        A_qs, t_qs, r_qs = self._qs
+        A_qs, t_qs, r_qs, ax_qs, ay_qs = self._qs
+        ax, ay = getattr(self, "_ext_prev", (math.nan, math.nan))
         ev = {"start_t": s.t, "start_U": s.U, "ratio_at_start": ratio, "A_c": self.A_prev,
+              "A_c_x_extent": ax, "A_c_y_extent": ay,
               "A_c_quasi_static": A_qs, "t_A_c_quasi_static": t_qs, "ratio_at_A_c_quasi_static": r_qs,
+              "A_c_quasi_static_x_extent": ax_qs, "A_c_quasi_static_y_extent": ay_qs,
               "cycle": self.cycle, "nucleation_x": ep.get("nucleation_x", math.nan),
               "nucleation_y": ep.get("nucleation_y", math.nan), "nucleation_t": ep.get("start_t", math.nan)}
         fields = self.base_fields(s)
         ev.update(self._counts(fields["state"], "start"))
         self.events.append(ev)
-        rec = {"start": dict(fields, t=s.t, U=s.U, step=s.step)}
+        rec = {"start": dict(fields, t=s.t, U=s.U, step=s.step), "switch_t": self._since.copy()}
         if self._s_prev is not None:
             rec["before"] = self._map(self._s_prev)
         self.maps.append(rec)
@@ -284,7 +293,7 @@ class Observer3D:
         self.events[-1].update({"end_t": s.t, "end_U": s.U, **self._counts(fields["state"], "end")})
         self.maps[-1]["end"] = dict(fields, t=s.t, U=s.U, step=s.step)
         self.cycle += 1
-        self._qs = (math.nan, math.nan, math.nan)
+        self._qs = (math.nan,) * 5
         self.peak.append(-math.inf)
         self.peak_U.append(math.nan)
         self.new_events.append("bulk_end")
@@ -366,6 +375,8 @@ class Observer3D:
             ``end`` (the step it ended): ``step_*``, ``t_*``, ``U_*``, ``state_*`` (int8, 0 stuck /
             1 slipping / 2 lifted), ``slip_*`` and ``slip_rate_*`` (per node; first axis the bulk
             slip).  A bulk slip that has not ended has step −1, NaN end values and end state −1.
+            ``switch_t`` (per bulk slip and node): the time the node's unstuck spell that the bulk slip
+            found began, i.e. when the front (precursor or bulk) passed it: an x–y map of front arrival.
             Per catalogued precursor (first axis, in the order of ``precursors``), the base at the
             step of its largest A: ``precursor_step``, ``precursor_t``, ``precursor_U``,
             ``precursor_state``, ``precursor_slip``, ``precursor_slip_rate``.
@@ -376,6 +387,10 @@ class Observer3D:
                "nucleation_x": np.array([e["nucleation_x"] for e in self.events], dtype=float),
                "nucleation_y": np.array([e["nucleation_y"] for e in self.events], dtype=float),
                "ended": np.array(["end" in m for m in self.maps], dtype=bool)}
+        out["switch_t"] = np.full((n, nb), np.nan)
+        for i, m in enumerate(self.maps):
+            if "switch_t" in m:
+                out["switch_t"][i] = m["switch_t"]
         for when in ("before", "start", "end"):
             out[f"step_{when}"] = np.full(n, -1, dtype=np.int64)
             out[f"t_{when}"] = np.full(n, np.nan)
@@ -406,9 +421,11 @@ class Observer3D:
         Returns
         -------
         dict
-            ``mu_M`` per cycle (cycles whose bulk slip started), ``mu_M_first``, ``U_at_mu_M``, ``F_N``;
+            ``mu_M`` per cycle (cycles whose bulk slip started), ``mu_M_first``, ``mu_M_steady`` and
+            ``mu_M_steady_stderr`` (the cycles after the first, as in 2D), ``U_at_mu_M``, ``F_N``;
             per bulk slip ``A_c``, ``A_c_over_A`` and ``A_c_over_LW`` (both A_c/(LW)),
-            ``A_c_quasi_static`` (the 2D ℓ_c analogue) and ``A_c_quasi_static_over_LW``; ``A_c_first``;
+            ``A_c_quasi_static`` (the 2D ℓ_c analogue), ``A_c_quasi_static_over_LW`` and
+            ``A_c_quasi_static_x_extent`` (its extent along x, the 2D ℓ_c itself); ``A_c_first``;
             ``precursors`` (:data:`PRECURSOR_COLUMNS`) and ``n_precursors``; ``events`` (per bulk slip
             its start and end, nucleation point and base-state counts); ``n_slip_events`` (started),
             ``n_slip_events_ended``, ``max_force_residual`` (and ``_rel``, over F_N),
@@ -420,7 +437,10 @@ class Observer3D:
         mu_M = [e["mu_M"] for e in self.events]
         A_c = [e["A_c"] for e in self.events]
         A_qs = [e["A_c_quasi_static"] for e in self.events]
+        ms, se = steady_mu_M(mu_M)
         return {"mu_M": mu_M, "mu_M_first": mu_M[0] if mu_M else math.nan,
+                "mu_M_steady": ms, "mu_M_steady_stderr": se,
+                "A_c_quasi_static_x_extent": [e["A_c_quasi_static_x_extent"] for e in self.events],
                 "U_at_mu_M": [e["U_at_mu_M"] for e in self.events], "F_N": self.F_N,
                 "A_c": A_c, "A_c_first": A_c[0] if A_c else math.nan,
                 "A_c_quasi_static": A_qs,
