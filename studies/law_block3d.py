@@ -84,8 +84,9 @@ def read_rows(path: Path) -> list[dict]:
 
 
 def excess(r, y="mu_M_first") -> float:
-    """(μ_M − μ_K)/(μ_S − μ_K) of a row."""
-    return (float(r[y]) - float(r["mu_K"])) / (float(r["mu_S"]) - float(r["mu_K"]))
+    """(μ_M − μ_K)/(μ_S − μ_K) of a row (NaN when μ_S = μ_K)."""
+    d = float(r["mu_S"]) - float(r["mu_K"])
+    return (float(r[y]) - float(r["mu_K"])) / d if d > 0 else math.nan
 
 
 def shapes(rows) -> list[tuple[float, float]]:
@@ -94,8 +95,8 @@ def shapes(rows) -> list[tuple[float, float]]:
 
 
 def past_plateau(rows, y) -> list[dict]:
-    """Rows with a finite y whose excess is below the plateau cut."""
-    return [r for r in rows if math.isfinite(float(r[y])) and excess(r, y) < PLATEAU_CUT]
+    """Rows with a finite y whose excess is positive and below the plateau cut."""
+    return [r for r in rows if math.isfinite(float(r[y])) and 0 < excess(r, y) < PLATEAU_CUT]
 
 
 # ---------------------------------------------------------------------------------------------- analysis
@@ -204,15 +205,24 @@ def cost_projection(rows) -> dict | None:
     if not pend or len(done) < 4:
         return None if not pend else {"pending": len(pend), "done": len(done), "note": "too few finished points to fit"}
 
-    def X(rr):
-        return np.column_stack([np.ones(len(rr))] + [np.log([float(r[k]) for r in rr]) for k in ("L", "W", "P_ext")])
+    done = [r for r in done if float(r["wall_time_s"]) > 0]
+    keys = ("L", "W", "P_ext")
+
+    def X(rr, ks):
+        return np.column_stack([np.ones(len(rr))] + [np.log([float(r[k]) for r in rr]) for k in ks])
+    # only the keys the finished points vary can be fitted; the others get exponent NaN, and a pending point
+    # at a value no finished point has is projected as if at the finished points' value (flagged)
+    ks = [k for k in keys if len({float(r[k]) for r in done}) > 1]
     lw = np.log([float(r["wall_time_s"]) for r in done])
-    coef, *_ = np.linalg.lstsq(X(done), lw, rcond=None)
-    res = lw - X(done) @ coef
-    proj = np.exp(X(pend) @ coef)
+    coef, *_ = np.linalg.lstsq(X(done, ks), lw, rcond=None)
+    res = lw - X(done, ks) @ coef
+    proj = np.exp(X(pend, ks) @ coef)
+    ex = {k: (float(coef[1 + ks.index(k)]) if k in ks else math.nan) for k in keys}
+    seen = {k: {float(r[k]) for r in done} for k in keys}
+    outside = sum(any(float(r[k]) not in seen[k] for k in keys if k not in ks) for r in pend)
     return {"done": len(done), "done_core_hours": float(np.exp(lw).sum() / 3600), "pending": len(pend),
-            "pending_core_hours": float(proj.sum() / 3600), "p_L": float(coef[1]), "r_W": float(coef[2]),
-            "q_P": float(coef[3]), "rms_ln": float(np.sqrt(np.mean(res ** 2))),
+            "pending_core_hours": float(proj.sum() / 3600), "p_L": ex["L"], "r_W": ex["W"],
+            "q_P": ex["P_ext"], "rms_ln": float(np.sqrt(np.mean(res ** 2))), "pending_outside_fit": int(outside),
             "pending_points": [{"L": float(r["L"]), "W": float(r["W"]), "P_ext": float(r["P_ext"]), "hours": float(h / 3600)}
                                for r, h in zip(pend, proj)]}
 
@@ -223,7 +233,8 @@ def front(run_dir: Path, event: int = 0) -> dict:
     """The switch times of a bulk slip over the base (``base_maps.npz``), its nucleation point, and the
     speed of its front: least squares of the distance from where the dynamic front starts against the
     switch time, over the nodes it reached (switch time after the cycle's last quasi-static step, when the
-    episode crept before); and along x on the row of nodes nearest y = W/2.  Wave speeds from the run's material: c_s, c_p and the Rayleigh
+    episode crept before); and along x on the row of nodes nearest y = W/2.  ``speed_episode``: the same fit
+    from the episode's nucleation over every node the episode reached (its quasi-static creep included).  Wave speeds from the run's material: c_s, c_p and the Rayleigh
     speed c_R (Viktorov's approximation (0.862 + 1.14ν)/(1 + ν)·c_s)."""
     run_dir = Path(run_dir)
     z = np.load(run_dir / "base_maps.npz")
@@ -233,7 +244,10 @@ def front(run_dir: Path, event: int = 0) -> dict:
         raise SystemExit(f"{run_dir}/base_maps.npz has no switch_t (written by an older version): rerun the point")
     ev = s["events"][event]
     x, y, ts = z["x"], z["y"], z["switch_t"][event]
-    x0, y0, t0 = ev["nucleation_x"], ev["nucleation_y"], ev["nucleation_t"]
+
+    def num(v):
+        return float(v) if v is not None else math.nan
+    x0, y0, t0 = num(ev.get("nucleation_x")), num(ev.get("nucleation_y")), num(ev.get("nucleation_t"))
     if cfg is None:
         import tomllib
         cfg = tomllib.loads((run_dir / "config.toml").read_text())
@@ -244,8 +258,8 @@ def front(run_dir: Path, event: int = 0) -> dict:
     cR = (0.862 + 1.14 * nu) / (1 + nu) * cs
     # the dynamic front: the nodes that came unstuck after the last quasi-static step of the cycle (the
     # episode may have crept quasi-statically before); it starts where the earliest of them are
-    t_qs = ev.get("t_A_c_quasi_static", math.nan)
-    t_dyn = t_qs if t_qs is not None and math.isfinite(t_qs) else t0
+    t_qs = num(ev.get("t_A_c_quasi_static"))
+    t_dyn = t_qs if math.isfinite(t_qs) else (t0 if math.isfinite(t0) else -math.inf)
     dyn = np.isfinite(ts) & (ts > t_dyn)
     out = {"nucleation": [x0, y0], "nucleation_t": t0, "start_t": ev["start_t"], "t_last_quasi_static": t_dyn,
            "c_s": cs, "c_p": cp, "c_R": cR, "n_dynamic": int(dyn.sum()), "n_nodes": int(ts.size)}
@@ -261,31 +275,56 @@ def front(run_dir: Path, event: int = 0) -> dict:
     mid = np.isclose(y, y[np.argmin(np.abs(y - 0.5 * (y.min() + y.max())))])
     dm = dyn & mid
     if dm.sum() >= 3 and np.ptp(ts[dm]) > 0:
-        vx = float(abs(np.polyfit(ts[dm], x[dm], 1)[0]))
+        vx = float(np.polyfit(ts[dm], np.abs(x[dm] - x0), 1)[0])
         out.update(speed_x=vx, speed_x_over_c_s=vx / cs, speed_x_over_c_R=vx / cR, speed_x_over_c_p=vx / cp)
+    # the whole episode that became the bulk slip (quasi-static creep included), from its nucleation
+    ep = np.isfinite(ts) & (ts >= t0) if math.isfinite(t0) else np.zeros(ts.size, bool)
+    out["n_episode"] = int(ep.sum())
+    if ep.sum() >= 3 and np.ptp(ts[ep]) > 0:
+        re = np.hypot(x - ev.get("nucleation_x", 0.0), y - ev.get("nucleation_y", 0.0))
+        ve = float(np.polyfit(ts[ep], re[ep], 1)[0])
+        out.update(speed_episode=ve, speed_episode_over_c_s=ve / cs, speed_episode_over_c_R=ve / cR,
+                   speed_episode_over_c_p=ve / cp)
     out["_maps"] = (x, y, ts)
     return out
 
 
 def plot_front(fr: dict, path: Path, title: str = "") -> Path:
-    """An x–y map of the switch times (relative to the nucleation), the nucleation point marked."""
-    from frictionfem.io.plots import new_figure, save_png
+    """Two x–y maps of the switch times: (left) every node, relative to the nucleation of the episode that
+    became the bulk slip (negative: crept before it); (right) the episode alone, from 0 at its nucleation."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from frictionfem.io.plots import save_png
     x, y, ts = fr["_maps"]
     aspect = max(0.25, min(4.0, np.ptp(x) / max(np.ptp(y), 1e-12)))
-    fig, ax = new_figure(figsize=(2.2 + 3.6 * aspect ** 0.5, 1.2 + 3.6 / aspect ** 0.5))
-    tt = ts - fr["nucleation_t"]
-    sc = ax.scatter(x, y, c=tt, cmap="viridis", s=22, marker="s")
-    fig.colorbar(sc, ax=ax, label="switch time − nucleation time")
-    ax.plot(*fr["nucleation"], "r*", ms=14, label="nucleation of the episode")
-    if "dynamic_start" in fr:
-        ax.plot(*fr["dynamic_start"], "wX", mec="k", ms=11, label="start of the dynamic front")
-    ax.set_aspect("equal")
-    ax.set_xlabel("x / H")
-    ax.set_ylabel("y / H")
-    sp = fr.get("speed")
-    ax.set_title((title + "\n" if title else "")
-                 + (f"front speed {sp:.3g} = {sp / fr['c_s']:.2f} c_s = {sp / fr['c_R']:.2f} c_R" if sp else ""), fontsize=9)
-    ax.legend(loc="upper right", fontsize=8)
+    w = 2.0 + 3.0 * aspect ** 0.5
+    fig = Figure(figsize=(2 * w, 1.4 + 3.0 / aspect ** 0.5), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(1, 2)
+    t_ref = fr["nucleation_t"] if math.isfinite(fr["nucleation_t"]) else np.nanmin(ts)
+    tt = ts - t_ref
+    ep = np.isfinite(tt) & (tt >= 0)
+    for ax, sel, lab in ((axes[0], np.isfinite(tt), "switch time − nucleation time of the episode"),
+                         (axes[1], ep, "switch time within the episode")):
+        ax.scatter(x[~sel], y[~sel], c="0.85", s=18, marker="s")
+        sc = ax.scatter(x[sel], y[sel], c=tt[sel], cmap="viridis", s=22, marker="s")
+        fig.colorbar(sc, ax=ax, label=lab, shrink=0.9)
+        if all(math.isfinite(v) for v in fr["nucleation"]):
+            ax.plot(*fr["nucleation"], "r*", ms=14, label="nucleation of the episode")
+        ax.set_aspect("equal")
+        ax.set_xlabel("x / H")
+        ax.set_ylabel("y / H")
+    axes[0].set_title("every node (negative: crept before the episode)", fontsize=9)
+    sp, se = fr.get("speed"), fr.get("speed_episode")
+    sub = []
+    if se:
+        sub.append(f"episode front {se:.2g} = {se / fr['c_s']:.2f} c_s = {se / fr['c_R']:.2f} c_R")
+    if sp:
+        sub.append(f"after the last quasi-static step {sp:.3g} = {sp / fr['c_s']:.2f} c_s")
+    axes[1].set_title("the episode that became the bulk slip" + ("\n" + "; ".join(sub) if sub else ""), fontsize=9)
+    axes[0].legend(loc="upper right", fontsize=7)
+    if title:
+        fig.suptitle(title, fontsize=9)
     return save_png(fig, path)
 
 
@@ -367,10 +406,10 @@ def report(rows_all: list[dict], rows2d: list[dict], out: Path) -> dict:
     rep["fits_steady"] = fits(rows, "mu_M_steady")
     rep["fits_first"] = fits(rows, "mu_M_first")
     rep["collapse_first"] = collapse(rows, "mu_M_first", "A_c_qs_over_LW", "A_c_qs_x_extent")
-    rep["collapse_steady"] = collapse(rows, "mu_M_steady", "A_c_qs_over_LW_mean", "A_c_qs_x_extent_mean")
+    rep["collapse_steady"] = collapse(rows, "mu_M_steady", "A_c_qs_over_LW_steady", "A_c_qs_x_extent_steady")
     rep["area_law_first"] = area_law(rows, "mu_M_first", "A_c_qs_over_LW")
     rep["area_law_first_bulk_start"] = area_law(rows, "mu_M_first", "A_c_over_LW")
-    rep["area_law_steady"] = area_law(rows, "mu_M_steady", "A_c_qs_over_LW_mean")
+    rep["area_law_steady"] = area_law(rows, "mu_M_steady", "A_c_qs_over_LW_steady")
     rep["trends_first"] = trends(rows, "mu_M_first")
     rep["trends_steady"] = trends(rows, "mu_M_steady")
     rep["cost"] = cost_projection(rows_all)
@@ -406,8 +445,8 @@ def markdown(rep: dict) -> str:
                  f"{r['A_c_qs_x_extent']:.3f} | {r['n_slip_events']:.0f} | {r['wall_time_s']:.0f} |")
     L += ["", "## Exponents a of μ_M − μ_K = C F_N^a past the plateau (95 % pairs-bootstrap CI)", "",
           "| shape | after-slip mean | first cycle |", "|---|---|---|"]
-    for k in rep["fits_steady"]:
-        L.append(f"| {k} | {_ci(rep['fits_steady'][k])} | {_ci(rep['fits_first'].get(k))} |")
+    for k in dict.fromkeys(list(rep["fits_steady"]) + list(rep["fits_first"])):
+        L.append(f"| {k} | {_ci(rep['fits_steady'].get(k))} | {_ci(rep['fits_first'].get(k))} |")
     for which in ("first", "steady"):
         L += ["", f"## Collapse of ln(μ_M − μ_K), {which} (leave-one-out rms, smallest first)", "",
               "| candidate | n | rms (loo) | rms (in sample) |", "|---|---|---|---|"]
@@ -435,7 +474,9 @@ def markdown(rep: dict) -> str:
     if c and "pending_core_hours" in c:
         L += ["", f"Unfinished: {c['pending']} points, about {c['pending_core_hours']:.1f} core-hours more "
               f"(wall ∝ L^{c['p_L']:.2f} W^{c['r_W']:.2f} P_ext^{c['q_P']:.2f}, rms {c['rms_ln']:.2f} in ln, "
-              f"from {c['done']} finished points)."]
+              f"from {c['done']} finished points"
+              + (f"; {c['pending_outside_fit']} of the unfinished points lie outside what the finished ones vary, "
+                 "so their projection is a guess" if c.get('pending_outside_fit') else "") + ")."]
     return "\n".join(L) + "\n"
 
 

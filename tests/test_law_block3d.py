@@ -44,8 +44,8 @@ def _rows(a=-0.3, C=0.05, area_law=False, rng=None):
             mu = MU_K + (MU_S - MU_K) * ex
             rows.append({"L": L, "W": W, "P_ext": P, "F_N": F, "mu_S": MU_S, "mu_K": MU_K, "mu_M_first": mu,
                          "mu_M_steady": mu, "mu_M_steady_stderr": 1e-4, "A_c_over_LW": A, "A_c_qs_over_LW": A,
-                         "A_c_qs_x_extent": float(rng.uniform(0.3, 1.0)), "A_c_qs_over_LW_mean": A,
-                         "A_c_qs_x_extent_mean": float(rng.uniform(0.3, 1.0)), "n_slip_events": 4.0,
+                         "A_c_qs_x_extent": float(rng.uniform(0.3, 1.0)), "A_c_qs_over_LW_steady": A,
+                         "A_c_qs_x_extent_steady": float(rng.uniform(0.3, 1.0)), "n_slip_events": 4.0,
                          "wall_time_s": 100.0 * L ** 2 * W * (P / 0.006) ** 0.5, "status": "ok"})
     return rows
 
@@ -101,6 +101,13 @@ def test_cost_projection_of_an_exact_cost_law():
     assert (c["p_L"], c["r_W"], c["q_P"]) == pytest.approx((2.0, 1.0, 0.5), abs=1e-9)
     want = sum(100.0 * r["L"] ** 2 * r["W"] * (r["P_ext"] / 0.006) ** 0.5 for r in rows[-4:]) / 3600
     assert c["pending_core_hours"] == pytest.approx(want, rel=1e-9) and c["pending"] == 4
+    # only one shape finished: its loads fit the P_ext exponent; L and W cannot be fitted, and the other shapes
+    # are flagged as outside the fit
+    for r in rows[6:]:
+        r["status"] = "pending"
+    c = st.cost_projection(rows)
+    assert c["q_P"] == pytest.approx(0.5, abs=1e-9) and math.isnan(c["p_L"]) and math.isnan(c["r_W"])
+    assert c["pending_outside_fit"] == len(rows) - 6
 
 
 def test_front_speed_of_synthetic_switch_times(tmp_path):

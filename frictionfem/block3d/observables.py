@@ -133,6 +133,7 @@ class Observer3D:
         self._ep: dict | None = None        # the open precursor episode
         self._un_prev = np.zeros(self.nb, dtype=bool)
         self._since = np.full(self.nb, np.nan)
+        self._ext_prev = (0.0, 0.0)
         self._s_prev = None                 # the step before (for the map just before a bulk slip)
         self._u0 = np.zeros(ops.base_x.size)    # base tangential displacement at the start of the push
         self.W = {"rod": 0.0, "top": 0.0, "viscous": 0.0, "friction": 0.0, "numerical": 0.0}
@@ -270,7 +271,7 @@ class Observer3D:
         self.in_event = True
         ep = self._ep or {}
         A_qs, t_qs, r_qs, ax_qs, ay_qs = self._qs
-        ax, ay = getattr(self, "_ext_prev", (math.nan, math.nan))
+        ax, ay = self._ext_prev
         ev = {"start_t": s.t, "start_U": s.U, "ratio_at_start": ratio, "A_c": self.A_prev,
               "A_c_x_extent": ax, "A_c_y_extent": ay,
               "A_c_quasi_static": A_qs, "t_A_c_quasi_static": t_qs, "ratio_at_A_c_quasi_static": r_qs,
@@ -294,6 +295,9 @@ class Observer3D:
         self.maps[-1]["end"] = dict(fields, t=s.t, U=s.U, step=s.step)
         self.cycle += 1
         self._qs = (math.nan,) * 5
+        # a new cycle: the spells of nodes still unstuck after the bulk slip restart here (the next bulk
+        # slip's switch times are of its own cycle)
+        self._since[np.isfinite(self._since)] = s.t
         self.peak.append(-math.inf)
         self.peak_U.append(math.nan)
         self.new_events.append("bulk_end")
@@ -425,7 +429,7 @@ class Observer3D:
             ``mu_M_steady_stderr`` (the cycles after the first, as in 2D), ``U_at_mu_M``, ``F_N``;
             per bulk slip ``A_c``, ``A_c_over_A`` and ``A_c_over_LW`` (both A_c/(LW)),
             ``A_c_quasi_static`` (the 2D ℓ_c analogue), ``A_c_quasi_static_over_LW`` and
-            ``A_c_quasi_static_x_extent`` (its extent along x, the 2D ℓ_c itself); ``A_c_first``;
+            ``A_c_quasi_static_x_extent`` (its extent along x: max − min x of its unstuck nodes); ``A_c_first``;
             ``precursors`` (:data:`PRECURSOR_COLUMNS`) and ``n_precursors``; ``events`` (per bulk slip
             its start and end, nucleation point and base-state counts); ``n_slip_events`` (started),
             ``n_slip_events_ended``, ``max_force_residual`` (and ``_rel``, over F_N),

@@ -30,6 +30,7 @@ strain, the y-DOFs).
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -297,6 +298,9 @@ class SparseFactor:
         return x
 
 
+_CHOLMOD_LOCK = threading.Lock()
+
+
 class BaseLastCholesky:
     """Supernodal Cholesky factor P A Pᵀ = L Lᵀ (CHOLMOD through ``cvxopt``) of the SPD step matrix with the base
     DOFs ordered last, which makes the condensed base problem a by-product of the factor.
@@ -312,7 +316,9 @@ class BaseLastCholesky:
     * the step's solution with the base forces F added, A x = b + E F, is x = Pᵀ L⁻ᵀ (y + [0; L_BB⁻¹ F])
       (:meth:`finish`): a back substitution only.
 
-    A step so costs one forward and one back substitution instead of two full solves.
+    A step so costs one forward and one back substitution instead of two full solves.  Building it
+    factorises twice (cvxopt gives L out only by converting its factor) and peaks at about twice the
+    factor's memory; a kept factor holds the dense L_BB besides S (each nb² doubles).
 
     Parameters
     ----------
@@ -351,30 +357,42 @@ class BaseLastCholesky:
         self.perm = np.concatenate([inter[oI], base])
         Ap = sp.tril(A[self.perm][:, self.perm]).tocoo()
         Ac = spmatrix(Ap.data, Ap.row.astype(np.int32), Ap.col.astype(np.int32), Ap.shape)
-        saved = dict(cholmod.options)
+        p = matrix(np.arange(n, dtype=np.int32).tolist(), tc="i")
+        # cvxopt's CHOLMOD options are one dict for the process: set, use and restore them under a lock
+        # (dask workers may factorise in threads)
+        with _CHOLMOD_LOCK:
+            saved = dict(cholmod.options)
+            try:
+                self._factorise(cholmod, matrix, Ac, p, n)
+            finally:
+                cholmod.options.clear()
+                cholmod.options.update(saved)
+        self._cholmod = cholmod
+        # the factor must keep the given order (the base last): check CHOLMOD's permutation
+        q = matrix(np.arange(n, dtype=np.float64))
+        cholmod.solve(self._F, q, sys=7)
+        if not np.array_equal(np.asarray(q).ravel(), np.arange(n, dtype=np.float64)):
+            raise ArithmeticError("CHOLMOD did not keep the given ordering; the base is not last")
+        self._buf = matrix(0.0, (n, 1))
+        self._y = np.asarray(self._buf).ravel()
+
+    def _factorise(self, cholmod, matrix, Ac, p, n):
+        """The two factorisations (one read for L_BB, one kept for solving), with the options set."""
         # supernodal: an L Lᵀ factor (no D); the given ordering only (nmethods 1: CHOLMOD would otherwise also try
         # AMD on the whole matrix and keep the better) and no postordering, so the base stays last
         cholmod.options.update({"supernodal": 2, "postorder": False, "nmethods": 1})
-        p = matrix(np.arange(n, dtype=np.int32).tolist(), tc="i")
-        try:
-            # cvxopt reads L out only by converting the factor in place (it is then no longer
-            # usable for solves): one factor for reading the base block, a second for solving
-            F = cholmod.symbolic(Ac, p=p)
-            cholmod.numeric(Ac, F)
-            L = cholmod.getfactor(F)
-            del F
-            self.factor_nnz = len(L)
-            c0 = n - self.nb
-            self.L_BB = np.array(matrix(L[c0:, c0:]))
-            del L
-            self._F = cholmod.symbolic(Ac, p=p)
-            cholmod.numeric(Ac, self._F)
-        finally:
-            cholmod.options.clear()
-            cholmod.options.update(saved)
-        self._cholmod = cholmod
-        self._buf = matrix(0.0, (n, 1))
-        self._y = np.asarray(self._buf).ravel()
+        # cvxopt reads L out only by converting the factor in place (it is then no longer usable for
+        # solves): one factor for reading the base block, a second for solving
+        F = cholmod.symbolic(Ac, p=p)
+        cholmod.numeric(Ac, F)
+        L = cholmod.getfactor(F)
+        del F
+        self.factor_nnz = len(L)
+        c0 = n - self.nb
+        self.L_BB = np.array(matrix(L[c0:, c0:]))
+        del L
+        self._F = cholmod.symbolic(Ac, p=p)
+        cholmod.numeric(Ac, self._F)
 
     def _solve_in_place(self, x: np.ndarray, sys: int) -> np.ndarray:
         self._y[:] = x
