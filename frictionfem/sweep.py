@@ -29,8 +29,9 @@ that ``mu_M_steady`` averages >= 3 cycles) and ``output.vtk = false``; for the o
 ``kind = "block3d"`` (the 3D block, :mod:`frictionfem.block3d`): the keys are the 3D model's; a row holds
 :data:`BLOCK3D_COLUMNS` (F_N = P_ext·L·W, μ_M first and steady, the critical area A_c/(LW) of the first bulk
 slip, its quasi-static analogue and that area's extent along x over L, of the first cycle and averaged over
-the cycles after it (``_steady``, as ``mu_M_steady``), ``ell_c`` that extent in lengths (the front column
-of ``frictionfem fit``'s range rule), and the first bulk slip's nucleation point).
+the cycles after it (``_steady``, as ``mu_M_steady``), ``ell_c`` the front along x at that step (the 2D
+ℓ_c rule row by row, in lengths; the front column of ``frictionfem fit``'s range rule) and ``ell_c_steady``,
+and the first bulk slip's nucleation point).
 Every point's resolved configuration is validated before anything runs.
 
 ``kind = "shear"`` (the sheared granular layer, :mod:`frictionfem.granular.shear`): the keys are the
@@ -113,7 +114,7 @@ SHEAR_COLUMNS = ("W", "k", "v", "n_free", "n_events", "n_events_from_stick", "st
 #: result columns of a 3D block sweep (after the varied parameters)
 BLOCK3D_COLUMNS = ("F_N", "P_ext", "L", "W", "H", "mu_S", "mu_K", "mu_M_first", "mu_M_steady", "mu_M_steady_stderr",
                    "A_c_over_LW", "A_c_qs_over_LW", "A_c_qs_x_extent", "A_c_qs_over_LW_steady", "A_c_qs_x_extent_steady",
-                   "ell_c",
+                   "ell_c", "ell_c_steady",
                    "nucleation_x", "nucleation_y", "n_precursors", "n_slip_events", "n_steps", "stop_reason", "status",
                    "error", "wall_time_s", "hash", "run_dir")
 BLOCK_MIN_SLIP_EVENTS = 4
@@ -564,8 +565,9 @@ def _block3d_row(p: Point, rd: Path, row: dict) -> dict:
                 "A_c_qs_over_LW": first(qa), "A_c_qs_x_extent": first(qx),
                 # the cycles after the first, as mu_M_steady
                 "A_c_qs_over_LW_steady": mean(qa[1:]), "A_c_qs_x_extent_steady": mean(qx[1:]),
-                # the first cycle's quasi-static extent along x in lengths (the front column frictionfem fit reads)
-                "ell_c": first(qx) * g.L,
+                # the front along x at the first cycle's last quasi-static step, in lengths (the front column
+                # frictionfem fit reads), and its mean over the cycles after the first
+                "ell_c": first(values("ell_c")), "ell_c_steady": mean(values("ell_c")[1:]),
                 "nucleation_x": _f(ev.get("nucleation_x")), "nucleation_y": _f(ev.get("nucleation_y")),
                 "n_precursors": _f(s.get("n_precursors")), "n_slip_events": _f(s.get("n_slip_events")),
                 "n_steps": _f(s.get("n_steps")), "stop_reason": str(s.get("stop_reason", "")),

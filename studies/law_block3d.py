@@ -25,7 +25,8 @@ Definitions:
   by the cycle standard errors, 95 % CI by a pairs bootstrap (:func:`law_block_report._fit`, as in 2D);
   F_N = P_ext·L·W.
 * **the critical area**: A_c,qs/(LW), the slipped area at the last quasi-static step before the bulk slip
-  (the 2D ℓ_c rule; column ``A_c_qs_over_LW``), and ℓ_c/L its extent along x (``A_c_qs_x_extent``).  The
+  (the 2D ℓ_c rule; column ``A_c_qs_over_LW``), and ℓ_c/L the front along x at that step (the 2D ℓ_c rule
+  row by row: the leading run of unstuck nodes from x = 0, averaged over the rows of equal y; ``ell_c``).  The
   claim μ_M = μ_K + (μ_S − μ_K)·A_c/(LW) is tested as the 2D ℓ_c law is: the mean and rms of
   ln(predicted excess / measured excess).
 * **collapse candidates**: ln(μ_M − μ_K) past the plateau fitted by a quadratic in ln X, for X = F_N,
@@ -117,10 +118,10 @@ def _candidate(rows, name, area_col, ext_col) -> np.ndarray:
         return np.array([float(r["F_N"]) / float(r["W"]) for r in rows])
     if name == "A_c":
         return np.array([float(r[area_col]) for r in rows])
-    return np.array([float(r[ext_col]) for r in rows])
+    return np.array([float(r[ext_col]) / float(r["L"]) for r in rows])
 
 
-def collapse(rows, y="mu_M_first", area_col="A_c_qs_over_LW", ext_col="A_c_qs_x_extent") -> list[dict]:
+def collapse(rows, y="mu_M_first", area_col="A_c_qs_over_LW", ext_col="ell_c") -> list[dict]:
     """ln(y − μ_K) past the plateau against each candidate (a quadratic in ln X), ranked by the
     leave-one-out rms; the points are those where every candidate is finite and positive."""
     rr = past_plateau(rows, y)
@@ -405,8 +406,8 @@ def report(rows_all: list[dict], rows2d: list[dict], out: Path) -> dict:
         return rep
     rep["fits_steady"] = fits(rows, "mu_M_steady")
     rep["fits_first"] = fits(rows, "mu_M_first")
-    rep["collapse_first"] = collapse(rows, "mu_M_first", "A_c_qs_over_LW", "A_c_qs_x_extent")
-    rep["collapse_steady"] = collapse(rows, "mu_M_steady", "A_c_qs_over_LW_steady", "A_c_qs_x_extent_steady")
+    rep["collapse_first"] = collapse(rows, "mu_M_first", "A_c_qs_over_LW", "ell_c")
+    rep["collapse_steady"] = collapse(rows, "mu_M_steady", "A_c_qs_over_LW_steady", "ell_c_steady")
     rep["area_law_first"] = area_law(rows, "mu_M_first", "A_c_qs_over_LW")
     rep["area_law_first_bulk_start"] = area_law(rows, "mu_M_first", "A_c_over_LW")
     rep["area_law_steady"] = area_law(rows, "mu_M_steady", "A_c_qs_over_LW_steady")
@@ -417,7 +418,7 @@ def report(rows_all: list[dict], rows2d: list[dict], out: Path) -> dict:
     rep["core_hours"] = float(sum(float(r["wall_time_s"]) for r in rows if math.isfinite(float(r["wall_time_s"]))) / 3600)
     rep["figures"] = [str(plot_mu(rows, rows2d, out / "law_block3d.png")), str(plot_area(rows, out / "law_block3d_area.png"))]
     rep["table"] = [{k: r[k] for k in ("L", "W", "P_ext", "F_N", "mu_M_first", "mu_M_steady", "mu_M_steady_stderr",
-                                       "A_c_over_LW", "A_c_qs_over_LW", "A_c_qs_x_extent", "n_slip_events", "wall_time_s")}
+                                       "A_c_over_LW", "A_c_qs_over_LW", "ell_c", "n_slip_events", "wall_time_s")}
                     for r in sorted(rows, key=lambda r: (r["L"], r["W"], r["P_ext"]))]
     rundir.write_json_atomic(out / "report.json", rep)
     rundir.write_text_atomic(out / "report.md", markdown(rep))
@@ -442,7 +443,7 @@ def markdown(rep: dict) -> str:
     for r in rep["table"]:
         L.append(f"| {r['L']:g} | {r['W']:g} | {r['P_ext']:g} | {r['F_N']:.4g} | {r['mu_M_first']:.4f} | "
                  f"{r['mu_M_steady']:.4f} ± {r['mu_M_steady_stderr']:.4f} | {r['A_c_over_LW']:.3f} | {r['A_c_qs_over_LW']:.3f} | "
-                 f"{r['A_c_qs_x_extent']:.3f} | {r['n_slip_events']:.0f} | {r['wall_time_s']:.0f} |")
+                 f"{r['ell_c'] / r['L']:.3f} | {r['n_slip_events']:.0f} | {r['wall_time_s']:.0f} |")
     L += ["", "## Exponents a of μ_M − μ_K = C F_N^a past the plateau (95 % pairs-bootstrap CI)", "",
           "| shape | after-slip mean | first cycle |", "|---|---|---|"]
     for k in dict.fromkeys(list(rep["fits_steady"]) + list(rep["fits_first"])):

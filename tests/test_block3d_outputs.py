@@ -311,3 +311,17 @@ def test_observer_catalogues_a_precursor_and_locates_the_bulk_slip_nucleation():
     assert np.count_nonzero(m["precursor_slip_rate"][0] > 0) == 6
     tbl = obs.precursor_table()
     assert list(tbl) == list(PRECURSOR_COLUMNS) and tbl["A"].tolist() == [pytest.approx(0.75)]
+
+
+def test_front_x_is_the_2d_rule_row_by_row():
+    """front_x: per row of equal y the leading run of unstuck nodes from x = 0 (midpoint convention), averaged
+    over the rows; a detached unstuck node ahead of the run does not count (the x-extent would)."""
+    obs, xy = _fake_observer()
+    un = np.zeros(xy.shape[0], bool)
+    assert obs.front_x(un) == 0.0
+    # row y = 0: x = 0 and 0.5 unstuck -> 0.75; row y = 0.5: all -> L = 1; row y = 1: only x = 1 (detached) -> 0
+    for x, y in ((0.0, 0.0), (0.5, 0.0), (0.0, 0.5), (0.5, 0.5), (1.0, 0.5), (1.0, 1.0)):
+        un[np.flatnonzero((xy[:, 0] == x) & (xy[:, 1] == y))] = True
+    assert obs.front_x(un) == pytest.approx((0.75 + 1.0 + 0.0) / 3)
+    A, ax, ay = obs.slipped(un)
+    assert ax == 1.0          # the extent spans the detached node

@@ -45,7 +45,8 @@ def _rows(a=-0.3, C=0.05, area_law=False, rng=None):
             rows.append({"L": L, "W": W, "P_ext": P, "F_N": F, "mu_S": MU_S, "mu_K": MU_K, "mu_M_first": mu,
                          "mu_M_steady": mu, "mu_M_steady_stderr": 1e-4, "A_c_over_LW": A, "A_c_qs_over_LW": A,
                          "A_c_qs_x_extent": float(rng.uniform(0.3, 1.0)), "A_c_qs_over_LW_steady": A,
-                         "A_c_qs_x_extent_steady": float(rng.uniform(0.3, 1.0)), "n_slip_events": 4.0,
+                         "A_c_qs_x_extent_steady": float(rng.uniform(0.3, 1.0)), "ell_c": float(rng.uniform(0.3, 1.0)) * L,
+                         "ell_c_steady": float(rng.uniform(0.3, 1.0)) * L, "n_slip_events": 4.0,
                          "wall_time_s": 100.0 * L ** 2 * W * (P / 0.006) ** 0.5, "status": "ok"})
     return rows
 

@@ -68,6 +68,7 @@ import math
 import numpy as np
 
 from ..block.observables import Observer as _Observer2D, add_step_work, mu_M_flags, steady_mu_M
+from ..fronts import front_extent
 
 __all__ = ["Observer3D", "HISTORY_COLUMNS", "PRECURSOR_COLUMNS", "SLIP_THRESHOLD", "STUCK", "SLIPPING", "LIFTED"]
 
@@ -134,6 +135,11 @@ class Observer3D:
         self._un_prev = np.zeros(self.nb, dtype=bool)
         self._since = np.full(self.nb, np.nan)
         self._ext_prev = (0.0, 0.0)
+        # the friction nodes by row of equal y, each sorted by x: the front along x, row by row
+        xy = ops.base_xy
+        self._rows_x = [idx[np.argsort(xy[idx, 0], kind="stable")]
+                        for idx in (np.flatnonzero(np.isclose(xy[:, 1], yv)) for yv in np.unique(np.round(xy[:, 1], 12)))]
+        self._qs_front = math.nan
         self._s_prev = None                 # the step before (for the map just before a bulk slip)
         self._u0 = np.zeros(ops.base_x.size)    # base tangential displacement at the start of the push
         self.W = {"rod": 0.0, "top": 0.0, "viscous": 0.0, "friction": 0.0, "numerical": 0.0}
@@ -142,6 +148,13 @@ class Observer3D:
         self.steps_by_phase = {"preload": 0, "stuck": 0, "creep": 0, "fast": 0, "sliding": 0}
 
     # -- per node ---------------------------------------------------------------------
+    def front_x(self, un) -> float:
+        """The front along x of the unstuck nodes ``un``: per row of equal y the extent from x = 0 of the leading
+        run of unstuck nodes (:func:`frictionfem.fronts.front_extent`, the 2D block's ℓ rule), averaged over
+        the rows."""
+        x = self.ops.base_xy[:, 0]
+        return float(np.mean([front_extent(un[idx], x[idx], self.ops.L) for idx in self._rows_x]))
+
     def slip_rate(self, s) -> np.ndarray:
         """Per base node the tangential speed |v_t| of the step ``s``."""
         vt = np.asarray(s.v_base).reshape(self.ops.n_tangential, -1)
@@ -217,6 +230,7 @@ class Observer3D:
             self._bulk_end(s)
         if pushing and not self.in_event and vmax <= self.fast_rate:
             self._qs = (A, s.t, ratio, ax, ay)
+            self._qs_front = self.front_x(un)
         self.A_prev = A
         self._ext_prev = (ax, ay)
         self._un_prev = un
@@ -276,6 +290,7 @@ class Observer3D:
               "A_c_x_extent": ax, "A_c_y_extent": ay,
               "A_c_quasi_static": A_qs, "t_A_c_quasi_static": t_qs, "ratio_at_A_c_quasi_static": r_qs,
               "A_c_quasi_static_x_extent": ax_qs, "A_c_quasi_static_y_extent": ay_qs,
+              "A_c_front_x": self.front_x(self._un_prev), "A_c_quasi_static_front_x": self._qs_front,
               "cycle": self.cycle, "nucleation_x": ep.get("nucleation_x", math.nan),
               "nucleation_y": ep.get("nucleation_y", math.nan), "nucleation_t": ep.get("start_t", math.nan)}
         fields = self.base_fields(s)
@@ -295,6 +310,7 @@ class Observer3D:
         self.maps[-1]["end"] = dict(fields, t=s.t, U=s.U, step=s.step)
         self.cycle += 1
         self._qs = (math.nan,) * 5
+        self._qs_front = math.nan
         # a new cycle: the spells of nodes still unstuck after the bulk slip restart here (the next bulk
         # slip's switch times are of its own cycle)
         self._since[np.isfinite(self._since)] = s.t
@@ -429,7 +445,9 @@ class Observer3D:
             ``mu_M_steady_stderr`` (the cycles after the first, as in 2D), ``U_at_mu_M``, ``F_N``;
             per bulk slip ``A_c``, ``A_c_over_A`` and ``A_c_over_LW`` (both A_c/(LW)),
             ``A_c_quasi_static`` (the 2D ℓ_c analogue), ``A_c_quasi_static_over_LW`` and
-            ``A_c_quasi_static_x_extent`` (its extent along x: max − min x of its unstuck nodes); ``A_c_first``;
+            ``A_c_quasi_static_x_extent`` (its extent along x: max − min x of its unstuck nodes); ``ell_c``
+            and ``ell_c_bulk_start`` (the front along x, :meth:`front_x`, at the last quasi-static step and at
+            the step before the bulk slip: the 2D ℓ_c rule row by row); ``A_c_first``;
             ``precursors`` (:data:`PRECURSOR_COLUMNS`) and ``n_precursors``; ``events`` (per bulk slip
             its start and end, nucleation point and base-state counts); ``n_slip_events`` (started),
             ``n_slip_events_ended``, ``max_force_residual`` (and ``_rel``, over F_N),
@@ -445,6 +463,8 @@ class Observer3D:
         return {"mu_M": mu_M, "mu_M_first": mu_M[0] if mu_M else math.nan,
                 "mu_M_steady": ms, "mu_M_steady_stderr": se,
                 "A_c_quasi_static_x_extent": [e["A_c_quasi_static_x_extent"] for e in self.events],
+                "ell_c": [e["A_c_quasi_static_front_x"] for e in self.events],
+                "ell_c_bulk_start": [e["A_c_front_x"] for e in self.events],
                 "U_at_mu_M": [e["U_at_mu_M"] for e in self.events], "F_N": self.F_N,
                 "A_c": A_c, "A_c_first": A_c[0] if A_c else math.nan,
                 "A_c_quasi_static": A_qs,
