@@ -147,15 +147,16 @@ def collapse(rows, y="mu_M_first", area_col="A_c_qs_over_LW", ext_col="ell_c") -
     return out
 
 
-def area_law(rows, y="mu_M_first", col="A_c_qs_over_LW") -> dict | None:
+def area_law(rows, y="mu_M_first", col="A_c_qs_over_LW", past: bool = False) -> dict | None:
     """μ_M = μ_K + (μ_S − μ_K)·A_c/(LW) against y: mean and rms of ln(A_c/(LW) / excess) over the points with
-    a finite critical area below the whole base, and the fraction of them within ±10 %."""
+    a finite critical area below the whole base (``past``: and past the plateau, where the law is not
+    trivially met by A_c ≈ LW and μ_M ≈ μ_S), and the fraction of them within ±10 %."""
     rr = [r for r in rows if math.isfinite(float(r.get(col, math.nan))) and 0 < float(r[col]) < 1
-          and math.isfinite(float(r[y])) and excess(r, y) > 0]
+          and math.isfinite(float(r[y])) and excess(r, y) > 0 and (not past or excess(r, y) < PLATEAU_CUT)]
     if len(rr) < 3:
         return None
     lr = np.log([float(r[col]) / excess(r, y) for r in rr])
-    return {"n": len(rr), "column": col, "y": y, "mean_ln_ratio": float(lr.mean()),
+    return {"n": len(rr), "column": col, "y": y, "past_plateau": past, "mean_ln_ratio": float(lr.mean()),
             "rms_ln_ratio": float(np.sqrt(np.mean(lr ** 2))), "within_10pct": float(np.mean(np.abs(lr) <= math.log(1.1)))}
 
 
@@ -411,6 +412,8 @@ def report(rows_all: list[dict], rows2d: list[dict], out: Path) -> dict:
     rep["area_law_first"] = area_law(rows, "mu_M_first", "A_c_qs_over_LW")
     rep["area_law_first_bulk_start"] = area_law(rows, "mu_M_first", "A_c_over_LW")
     rep["area_law_steady"] = area_law(rows, "mu_M_steady", "A_c_qs_over_LW_steady")
+    rep["area_law_first_past"] = area_law(rows, "mu_M_first", "A_c_qs_over_LW", past=True)
+    rep["area_law_steady_past"] = area_law(rows, "mu_M_steady", "A_c_qs_over_LW_steady", past=True)
     rep["trends_first"] = trends(rows, "mu_M_first")
     rep["trends_steady"] = trends(rows, "mu_M_steady")
     rep["cost"] = cost_projection(rows_all)
@@ -440,10 +443,14 @@ def markdown(rep: dict) -> str:
         return "\n".join(L + [rep.get("note", "")]) + "\n"
     L += ["| L/H | W/H | P_ext | F_N | μ_M first | μ_M steady ± s.e. | A_c/(LW) at bulk start | A_c,qs/(LW) | ℓ_c/L | slips | wall s |",
           "|---|---|---|---|---|---|---|---|---|---|---|"]
+    def f(v, fmt):
+        return format(v, fmt) if isinstance(v, float) and math.isfinite(v) else "–"
     for r in rep["table"]:
-        L.append(f"| {r['L']:g} | {r['W']:g} | {r['P_ext']:g} | {r['F_N']:.4g} | {r['mu_M_first']:.4f} | "
-                 f"{r['mu_M_steady']:.4f} ± {r['mu_M_steady_stderr']:.4f} | {r['A_c_over_LW']:.3f} | {r['A_c_qs_over_LW']:.3f} | "
-                 f"{r['ell_c'] / r['L']:.3f} | {r['n_slip_events']:.0f} | {r['wall_time_s']:.0f} |")
+        st = (f"{f(r['mu_M_steady'], '.4f')} ± {f(r['mu_M_steady_stderr'], '.4f')}" if math.isfinite(r["mu_M_steady"])
+              else "– (slides steadily)" if r["n_slip_events"] == 1 else "–")
+        L.append(f"| {r['L']:g} | {r['W']:g} | {r['P_ext']:g} | {r['F_N']:.4g} | {f(r['mu_M_first'], '.4f')} | {st} | "
+                 f"{f(r['A_c_over_LW'], '.3f')} | {f(r['A_c_qs_over_LW'], '.3f')} | {f(r['ell_c'] / r['L'], '.3f')} | "
+                 f"{r['n_slip_events']:.0f} | {r['wall_time_s']:.0f} |")
     L += ["", "## Exponents a of μ_M − μ_K = C F_N^a past the plateau (95 % pairs-bootstrap CI)", "",
           "| shape | after-slip mean | first cycle |", "|---|---|---|"]
     for k in dict.fromkeys(list(rep["fits_steady"]) + list(rep["fits_first"])):
@@ -453,13 +460,14 @@ def markdown(rep: dict) -> str:
               "| candidate | n | rms (loo) | rms (in sample) |", "|---|---|---|---|"]
         for e in rep[f"collapse_{which}"]:
             L.append(f"| {e['candidate']} | {e['n']} | {e['rms_loo']:.3f} | {e['rms']:.3f} |")
-    L += ["", "## μ_M = μ_K + (μ_S − μ_K)·A_c/(LW)", "", "| area | y | n | mean ln(pred/meas) | rms | within ±10 % |",
-          "|---|---|---|---|---|---|"]
-    for k in ("area_law_first", "area_law_first_bulk_start", "area_law_steady"):
+    L += ["", "## μ_M = μ_K + (μ_S − μ_K)·A_c/(LW)", "",
+          "| area | y | points | n | mean ln(pred/meas) | rms | within ±10 % |", "|---|---|---|---|---|---|---|"]
+    for k in ("area_law_first", "area_law_first_bulk_start", "area_law_steady", "area_law_first_past",
+              "area_law_steady_past"):
         a = rep.get(k)
         if a:
-            L.append(f"| {a['column']} | {a['y']} | {a['n']} | {a['mean_ln_ratio']:+.3f} | {a['rms_ln_ratio']:.3f} | "
-                     f"{100 * a['within_10pct']:.0f} % |")
+            L.append(f"| {a['column']} | {a['y']} | {'past the plateau' if a.get('past_plateau') else 'all'} | {a['n']} | "
+                     f"{a['mean_ln_ratio']:+.3f} | {a['rms_ln_ratio']:.3f} | {100 * a['within_10pct']:.0f} % |")
     L += ["", "## Does μ_M fall as P_ext, L or W grows? (steps between neighbouring values)", "",
           "| family | first: falls / rises / flat | steady: falls / rises / flat |", "|---|---|---|"]
     for k in rep["trends_first"]:
@@ -469,8 +477,9 @@ def markdown(rep: dict) -> str:
         L += ["", "## Against the plane-strain limit (the 2D block at the same L, P_ext): μ_M,3D / μ_M,2D − 1", "",
               "| L/H | W/H | P_ext | first | after-slip mean |", "|---|---|---|---|---|"]
         for e in rep["plane_strain"]:
-            L.append(f"| {e['L']:g} | {e['W']:g} | {e['P_ext']:g} | {100 * e['mu_M_first_diff']:+.1f} % | "
-                     f"{100 * e['mu_M_steady_diff']:+.1f} % |")
+            fs, ss = e["mu_M_first_diff"], e["mu_M_steady_diff"]
+            L.append(f"| {e['L']:g} | {e['W']:g} | {e['P_ext']:g} | {100 * fs:+.1f} % | "
+                     + (f"{100 * ss:+.1f} % |" if math.isfinite(ss) else "– |"))
     c = rep.get("cost")
     if c and "pending_core_hours" in c:
         L += ["", f"Unfinished: {c['pending']} points, about {c['pending_core_hours']:.1f} core-hours more "

@@ -87,14 +87,26 @@ def quick_sweep(name: str) -> dict:
 #: shipped kind = "shear" sweeps: no F_N, no mu_M; fit refuses them with a pointer to their analysis
 #: (studies/granular_scans.py, whose quick mode tests/test_granular_scans.py runs)
 SHIPPED_SHEAR = ["sweep_shear_talk.toml"]
+#: shipped kind = "block3d" sweeps: analysed by studies/law_block3d.py, whose --quick pipeline (a 3D sweep through
+#: frictionfem.sweep, its report and front map) tests/test_law_block3d.py runs
+SHIPPED_3D = ["sweep_law_block3d.toml"]
+#: the 2D sweep of the 3D study's plane-strain limit: not fitted but compared point by point with the 3D
+#: points (studies/law_block3d.py); tests/test_law_block3d.py checks that its committed results resume it
+SHIPPED_PLANE_STRAIN = ["sweep_law_block3d_plane_strain.toml"]
 
 
 def test_every_shipped_sweep_is_covered():
-    """A sweep file added to models/ without a quick fit test here (or, for a shear sweep, the check
+    """A sweep file added to models/ without a quick fit test here (or, for a shear or 3D sweep, the check
     below) fails."""
-    assert sorted(SHIPPED + SHIPPED_SHEAR) == sorted(p.name for p in (ROOT / "models").glob("sweep_*.toml"))
+    assert sorted(SHIPPED + SHIPPED_SHEAR + SHIPPED_3D + SHIPPED_PLANE_STRAIN) == sorted(
+        p.name for p in (ROOT / "models").glob("sweep_*.toml"))
     for name in SHIPPED_SHEAR:
         assert load_sweep(ROOT / "models" / name).kind == "shear"
+    for name in SHIPPED_3D:
+        assert load_sweep(ROOT / "models" / name).kind == "block3d"
+    for name in SHIPPED_PLANE_STRAIN:
+        sw = load_sweep(ROOT / "models" / name)
+        assert sw.kind == "block" and all(p.config.material.viscous_form == "deviatoric3d" for p in sw.points)
 
 
 def test_fit_on_a_shear_sweep_says_what_analyses_it(tmp_path):

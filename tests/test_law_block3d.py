@@ -171,3 +171,16 @@ def test_quick_pipeline_runs_the_3d_sweep_and_its_report(tmp_path):
     run = next((tmp_path / "points").iterdir())
     fr = st.main(["--front", str(run), "--out", str(tmp_path / "front")])
     assert fr["n_nodes"] > 0 and (tmp_path / "front" / "front_map.png").is_file()
+
+
+@pytest.mark.parametrize("sweep, data", [("sweep_law_block3d_plane_strain.toml", "law_block3d_plane_strain_h10.csv"),
+                                         ("sweep_law_block3d.toml", "law_block3d_h10.csv")])
+def test_the_committed_3d_study_results_resume_their_sweeps(sweep, data):
+    """Every finished row of a committed file of the 3D study is a point of its sweep as the package resolves
+    it now (same hash), so ``--resume-from`` on the file reruns none of them."""
+    from frictionfem.sweep import load_sweep, read_results, rows_from_csv
+    sw = load_sweep(ROOT / "models" / sweep)
+    path = ROOT / "docs" / "results" / "data" / data
+    ok = [r for r in read_results(path) if r["status"] == "ok"]
+    assert ok
+    assert len(rows_from_csv(sw, [path])) == len(ok)
