@@ -369,7 +369,11 @@ def plot_mu(rows, rows2d, path: Path) -> Path:
                             label=f"plane strain (2D), L/H = {L:g}")
         ax.axhline(rows[0]["mu_S"], color="0.6", lw=0.8)
         ax.set_xscale("log")
-        from matplotlib.ticker import NullFormatter
+        from matplotlib.ticker import FixedLocator, NullFormatter, NullLocator
+        loads = sorted({float(r["P_ext"]) for r in list(rows) + list(rows2d)})
+        ax.xaxis.set_major_locator(FixedLocator(loads))
+        ax.xaxis.set_major_formatter(lambda v, _: f"{v:g}")
+        ax.xaxis.set_minor_locator(NullLocator())
         ax.xaxis.set_minor_formatter(NullFormatter())
         ax.set_xlabel("P_ext / E")
         ax.set_title("W/H = 1: length" if fam == "L" else "L/H = 2: width", fontsize=10)
