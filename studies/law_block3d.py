@@ -131,18 +131,12 @@ def collapse(rows, y="mu_M_first", area_col="A_c_qs_over_LW", ext_col="ell_c") -
         return []
     ly = np.log([float(r[y]) - float(r["mu_K"]) for r in rr])
     out = []
+    from law_block_report import loo_fit
     for label, c in CANDIDATES:
         lx = np.log(_candidate(rr, c, area_col, ext_col))
-        X = np.column_stack([np.ones_like(lx), lx, lx ** 2])
-        coef, *_ = np.linalg.lstsq(X, ly, rcond=None)
-        res = ly - X @ coef
-        loo = []
-        for i in range(len(rr)):
-            m = np.arange(len(rr)) != i
-            ci, *_ = np.linalg.lstsq(X[m], ly[m], rcond=None)
-            loo.append(ly[i] - X[i] @ ci)
-        out.append({"candidate": label, "n": len(rr), "rms": float(np.sqrt(np.mean(res ** 2))),
-                    "rms_loo": float(np.sqrt(np.mean(np.square(loo)))), "slope_mid": float(coef[1] + 2 * coef[2] * lx.mean())})
+        coef, rms, rms_loo = loo_fit(np.column_stack([np.ones_like(lx), lx, lx ** 2]), ly)
+        out.append({"candidate": label, "n": len(rr), "rms": rms, "rms_loo": rms_loo,
+                    "slope_mid": float(coef[1] + 2 * coef[2] * lx.mean())})
     out.sort(key=lambda e: e["rms_loo"])
     return out
 

@@ -222,6 +222,18 @@ def _design(rows, xname, zname):
     return np.column_stack(cols)
 
 
+def loo_fit(X: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, float, float]:
+    """Least squares of y on the columns of X: (coefficients, in-sample rms, leave-one-out rms, each point
+    predicted by the fit without it)."""
+    coef, *_ = np.linalg.lstsq(X, y, rcond=None)
+    loo = []
+    for i in range(len(y)):
+        m = np.arange(len(y)) != i
+        c, *_ = np.linalg.lstsq(X[m], y[m], rcond=None)
+        loo.append(y[i] - X[i] @ c)
+    return coef, float(np.sqrt(np.mean((y - X @ coef) ** 2))), float(np.sqrt(np.mean(np.square(loo))))
+
+
 def collapse_shapes(rows, y="mu_M_first") -> list[dict]:
     """The collapse of ln(y - mu_K) past the plateau onto each candidate, ranked by the leave-one-out rms."""
     rr = [r for r in rows if math.isfinite(float(r[y]))
@@ -232,15 +244,8 @@ def collapse_shapes(rows, y="mu_M_first") -> list[dict]:
     out = []
     for name, (xname,), zname in CANDIDATES:
         X = _design(rr, xname, zname)
-        coef, *_ = np.linalg.lstsq(X, ly, rcond=None)
-        res = ly - X @ coef
-        loo = []
-        for i in range(len(rr)):
-            m = np.arange(len(rr)) != i
-            c, *_ = np.linalg.lstsq(X[m], ly[m], rcond=None)
-            loo.append(ly[i] - X[i] @ c)
-        e = {"candidate": name, "n": len(rr), "params": X.shape[1], "rms": float(np.sqrt(np.mean(res ** 2))),
-             "rms_loo": float(np.sqrt(np.mean(np.square(loo))))}
+        coef, rms, rms_loo = loo_fit(X, ly)
+        e = {"candidate": name, "n": len(rr), "params": X.shape[1], "rms": rms, "rms_loo": rms_loo}
         if zname is not None:
             e["z_exponent"] = float(coef[-1])
         out.append(e)
