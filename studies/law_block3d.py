@@ -157,6 +157,10 @@ def area_law(rows, y="mu_M_first", col="A_c_qs_over_LW", past: bool = False) -> 
 def trends(rows, y="mu_M_first") -> dict:
     """Does μ_M fall as P_ext, L or W grows?  Per family, the sign count of the change from one value to the
     next at fixed other keys: ``falls`` / ``rises`` / ``flat`` (|Δ| below 2 s.e. or 0.002)."""
+    def stderr(r):
+        # the first cycle is one peak a point: no standard error
+        return float(r.get(f"{y}_stderr", math.nan)) if y == "mu_M_steady" else 0.0
+
     def step_signs(key, fixed_keys):
         out = {"falls": 0, "rises": 0, "flat": 0}
         groups = {}
@@ -167,9 +171,8 @@ def trends(rows, y="mu_M_first") -> dict:
             g = sorted(g, key=lambda r: float(r[key]))
             for a, b in zip(g, g[1:]):
                 d = float(b[y]) - float(a[y])
-                se = math.hypot(float(a.get(f"{y}_stderr", 0) or 0) if y == "mu_M_steady" else 0,
-                                float(b.get(f"{y}_stderr", 0) or 0) if y == "mu_M_steady" else 0)
-                tol = max(0.002, 2 * se if math.isfinite(se) else 0.002)
+                se = math.hypot(stderr(a), stderr(b))
+                tol = max(0.002, 2 * se) if math.isfinite(se) else 0.002
                 out["flat" if abs(d) <= tol else ("falls" if d < 0 else "rises")] += 1
         return out
     return {"P_ext": step_signs("P_ext", ("L", "W")), "L (W = 1)": step_signs("L", ("W", "P_ext")),
