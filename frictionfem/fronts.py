@@ -1,7 +1,8 @@
-"""Front observables shared by every interface model (the 2D block, the 1D sheet).
+"""Front observables shared by every interface model (the 2D block, the 1D sheet, the 3D block).
 
-Pure functions of arrays: the extent of a slipped zone from the pushed edge, and Katano's
-two-line construction of the critical length.
+Pure functions of arrays: the extent of a slipped zone from the pushed edge (and its mean over the
+rows of a 2D interface), Katano's two-line construction of the critical length, and the critical
+patch of a 2D interface from the times its nodes came unstuck.
 """
 
 from __future__ import annotations
@@ -82,3 +83,63 @@ def front_extent(flags: np.ndarray, x: np.ndarray, L: float) -> float:
         if not flags[j]:
             return 0.5 * (x[j - 1] + x[j])
     return float(L)
+
+
+def rows_by_y(x: np.ndarray, y: np.ndarray) -> list[np.ndarray]:
+    """The nodes of a 2D interface by row of equal y (rounded to 1e-12), each row's indices sorted by x."""
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    yr = np.round(y, 12)
+    return [idx[np.argsort(x[idx], kind="stable")] for idx in (np.flatnonzero(yr == v) for v in np.unique(yr))]
+
+
+def rows_front_x(flags: np.ndarray, x: np.ndarray, rows: list[np.ndarray], L: float) -> float:
+    """The front along x of the flagged nodes of a 2D interface: per row (:func:`rows_by_y`) the
+    :func:`front_extent` of the leading run from x = 0, averaged over the rows."""
+    flags = np.asarray(flags, bool)
+    x = np.asarray(x, float)
+    return float(np.mean([front_extent(flags[idx], x[idx], L) for idx in rows]))
+
+
+def critical_patch(switch_t: np.ndarray, area: np.ndarray, width: float, t_start: float, v_slow: float,
+                   window: float, dx: float = 0.0) -> tuple[np.ndarray, float]:
+    """The critical patch of a bulk slip on a 2D interface, by the speed of its front.
+
+    ``switch_t`` holds, per node, the time its unstuck spell that lasted into the bulk slip began (NaN if
+    none), ``area`` its tributary area.  A(t), the area of the nodes with switch time ≤ t, is the area the
+    front has swept by t.  The front is slow at t when the area it sweeps in the ``window`` after t is at
+    most (``v_slow``·``window`` + ``dx``)·``width``: a mean advance along x below ``v_slow``, to within
+    ``dx``, the node spacing along x (the front's position is known to one element; a creeping front
+    advances by whole columns).  The critical time t_c is the latest time ≤ ``t_start`` at which the front
+    is slow: from it on, the front ran faster until the whole base was unstuck.  The window looks ahead,
+    so that the patch stops where the fast front starts (a window looking back would count the first
+    v_slow·window + dx of the fast front in); windows end by ``t_start``.  Returns (the nodes with switch time ≤ t_c, t_c); the
+    patch is empty when the whole base was swept by one fast front (t_c before its first switch, or −inf
+    when no window ends by ``t_start``).  The swept area changes only where a
+    switch time enters or leaves the window, so those are the times tried."""
+    ts = np.asarray(switch_t, float)
+    a = np.asarray(area, float)
+    if ts.shape != a.shape:
+        raise ValueError(f"critical_patch: switch_t {ts.shape} and area {a.shape} differ in shape")
+    if not (width > 0 and window > 0 and v_slow >= 0 and dx >= 0):
+        raise ValueError(f"critical_patch: width ({width}) and window ({window}) must be > 0, v_slow ({v_slow}) "
+                         f"and dx ({dx}) >= 0")
+    ok = np.isfinite(ts) & (ts <= t_start)
+    none = (np.zeros(ts.size, bool), -math.inf)
+    if not ok.any():
+        return none
+    t_ok = ts[ok]
+    o = np.argsort(t_ok, kind="stable")
+    t_sorted = t_ok[o]
+    cum = np.concatenate([[0.0], np.cumsum(a[ok][o])])
+    times = np.unique(t_sorted)
+    # windows that end by t_start (after it the bulk slip has begun)
+    cand = np.unique(np.concatenate([times, times - window, [t_start - window]]))
+    cand = cand[cand <= t_start - window]
+
+    def swept(t):
+        return cum[np.searchsorted(t_sorted, t, side="right")]
+    slow = np.flatnonzero(swept(cand + window) - swept(cand) <= (v_slow * window + dx) * width * (1.0 + 1e-12))
+    if slow.size == 0:
+        return none
+    t_c = float(cand[slow[-1]])
+    return ok & (ts <= t_c), t_c

@@ -31,6 +31,10 @@ that ``mu_M_steady`` averages >= 3 cycles) and ``output.vtk = false``; for the o
 slip, its quasi-static analogue and that area's extent along x over L, of the first cycle and averaged over
 the cycles after it (``_steady``, as ``mu_M_steady``), ``ell_c`` the front along x at that step (the 2D
 ℓ_c rule row by row, in lengths; the front column of ``frictionfem fit``'s range rule) and ``ell_c_steady``,
+the critical patch by the front rule (:func:`frictionfem.block3d.observables.front_rule`, from the run's
+``base_maps.npz``): ``A_c_front_over_LW`` of the first bulk slip with ``_lo``/``_hi`` its least and largest
+value over the rule's variants (threshold and window halved and doubled), ``_steady`` the mean over the
+cycles after the first, ``ell_c_front`` (``_steady``) its front along x in lengths;
 and the first bulk slip's nucleation point).
 Every point's resolved configuration is validated before anything runs.
 
@@ -114,7 +118,8 @@ SHEAR_COLUMNS = ("W", "k", "v", "n_free", "n_events", "n_events_from_stick", "st
 #: result columns of a 3D block sweep (after the varied parameters)
 BLOCK3D_COLUMNS = ("F_N", "P_ext", "L", "W", "H", "mu_S", "mu_K", "mu_M_first", "mu_M_steady", "mu_M_steady_stderr",
                    "A_c_over_LW", "A_c_qs_over_LW", "A_c_qs_x_extent", "A_c_qs_over_LW_steady", "A_c_qs_x_extent_steady",
-                   "ell_c", "ell_c_steady",
+                   "ell_c", "ell_c_steady", "A_c_front_over_LW", "A_c_front_over_LW_lo", "A_c_front_over_LW_hi",
+                   "A_c_front_over_LW_steady", "ell_c_front", "ell_c_front_steady",
                    "nucleation_x", "nucleation_y", "n_precursors", "n_slip_events", "n_steps", "stop_reason", "status",
                    "error", "wall_time_s", "hash", "run_dir")
 BLOCK_MIN_SLIP_EVENTS = 4
@@ -568,11 +573,35 @@ def _block3d_row(p: Point, rd: Path, row: dict) -> dict:
                 # the front along x at the first cycle's last quasi-static step, in lengths (the front column
                 # frictionfem fit reads), and its mean over the cycles after the first
                 "ell_c": first(values("ell_c")), "ell_c_steady": mean(values("ell_c")[1:]),
+                **_front_rule_columns(rd, cfg),
                 "nucleation_x": _f(ev.get("nucleation_x")), "nucleation_y": _f(ev.get("nucleation_y")),
                 "n_precursors": _f(s.get("n_precursors")), "n_slip_events": _f(s.get("n_slip_events")),
                 "n_steps": _f(s.get("n_steps")), "stop_reason": str(s.get("stop_reason", "")),
                 "wall_time_s": _f(s.get("wall_time_s")), "status": "ok"})
     return row
+
+
+def _front_rule_columns(rd: Path, cfg) -> dict:
+    """The front-rule columns of a finished 3D point, from its ``base_maps.npz`` (so that points run before the
+    rule existed get them too); NaN without the maps."""
+    import numpy as np
+    from .block3d.observables import FRONT_RULE_VARIANTS, FRONT_SLOW, FRONT_WINDOW, front_rule_of_maps
+    nan = {k: math.nan for k in ("A_c_front_over_LW", "A_c_front_over_LW_lo", "A_c_front_over_LW_hi",
+                                 "A_c_front_over_LW_steady", "ell_c_front", "ell_c_front_steady")}
+    f = rd / "base_maps.npz"
+    if not f.is_file():
+        return nan
+    g, m = cfg.geometry, cfg.material
+    c_s = math.sqrt(m.E / (2.0 * (1.0 + m.nu)) / m.rho)
+    with np.load(f) as z:
+        per = front_rule_of_maps(z, g.W, g.H, g.L, c_s, ((FRONT_SLOW, FRONT_WINDOW),) + FRONT_RULE_VARIANTS)
+    if not per[0]:
+        return nan
+    first = [v[0][0] for v in per]
+    return {"A_c_front_over_LW": first[0], "A_c_front_over_LW_lo": min(first), "A_c_front_over_LW_hi": max(first),
+            "A_c_front_over_LW_steady": float(np.mean([a for a, _ in per[0][1:]])) if len(per[0]) > 1 else math.nan,
+            "ell_c_front": per[0][0][1],
+            "ell_c_front_steady": float(np.mean([e for _, e in per[0][1:]])) if len(per[0]) > 1 else math.nan}
 
 
 def _ensemble_row(rd: Path, row: dict) -> dict:

@@ -24,9 +24,16 @@ Definitions:
 * **exponent fits**: μ_M − μ_K = C F_N^a past the plateau, per shape (L, W) and over all shapes, weighted
   by the cycle standard errors, 95 % CI by a pairs bootstrap (:func:`law_block_report._fit`, as in 2D);
   F_N = P_ext·L·W.
-* **the critical area**: A_c,qs/(LW), the slipped area at the last quasi-static step before the bulk slip
-  (the 2D ℓ_c rule; column ``A_c_qs_over_LW``), and ℓ_c/L the front along x at that step (the 2D ℓ_c rule
-  row by row: the leading run of unstuck nodes from x = 0, averaged over the rows of equal y; ``ell_c``).  The
+* **the critical area**: A_c/(LW) by the front rule (column ``A_c_front_over_LW``,
+  :func:`frictionfem.block3d.observables.front_rule`): the patch the front had swept at the latest time
+  before the bulk slip from which it ran faster than 0.02 c_s (over a window of 5 H/c_s, to one element),
+  from the switch times of the nodes; ``_lo``/``_hi`` its range over the rule's variants (threshold and
+  window halved and doubled).  A point's area is **resolved** when that range is at most
+  ``RESOLVED_SPREAD`` = 0.1 (on the μ_S plateau the whole base creeps at about the rod speed and flickers
+  across the slip threshold, and the patch depends on the rule).  ℓ_c/L is the patch's front along x (the
+  2D ℓ_c rule row by row: the leading run from x = 0, averaged over the rows of equal y; ``ell_c_front``).
+  The slip-rate rule of the 2D block (``A_c_qs_over_LW``: the last step whose slip rate stayed below
+  min(v_c, 10 V)) is kept for comparison: it counts fast fronts at low slip rate as quasi-static.  The
   claim μ_M = μ_K + (μ_S − μ_K)·A_c/(LW) is tested as the 2D ℓ_c law is: the mean and rms of
   ln(predicted excess / measured excess).
 * **collapse candidates**: ln(μ_M − μ_K) past the plateau fitted by a quadratic in ln X, for X = F_N,
@@ -60,6 +67,9 @@ FILE = "law_block3d_h10.csv"
 #: the 2D block at the study's parameters: its plane-strain limit (models/sweep_law_block3d_plane_strain.toml)
 FILE_2D = "law_block3d_plane_strain_h10.csv"
 PLATEAU_CUT = 0.9
+#: the largest range of A_c/(LW) over the front rule's variants at which a point's critical area counts as resolved
+RESOLVED_SPREAD = 0.1
+AREA = "A_c_front_over_LW"
 QUICK = {"base": str(ROOT / "models" / "iwashita2023_3d.toml"), "kind": "block3d",
          "description": "law_block3d --quick: H/8, V = 1e-4, short ramps (a check of the pipeline, not physics)",
          "set": {"mesh.element_size": 0.125, "loading.V": 1e-4, "loading.ramp_time": 5.0, "loading.preload_time": 5.0,
@@ -121,10 +131,17 @@ def _candidate(rows, name, area_col, ext_col) -> np.ndarray:
     return np.array([float(r[ext_col]) / float(r["L"]) for r in rows])
 
 
-def collapse(rows, y="mu_M_first", area_col="A_c_qs_over_LW", ext_col="ell_c") -> list[dict]:
+def resolved(r) -> bool:
+    """Is the front rule's critical area of a row resolved (its range over the rule's variants ≤ RESOLVED_SPREAD)?"""
+    lo, hi = float(r.get(f"{AREA}_lo", math.nan)), float(r.get(f"{AREA}_hi", math.nan))
+    return math.isfinite(lo) and math.isfinite(hi) and hi - lo <= RESOLVED_SPREAD
+
+
+def collapse(rows, y="mu_M_first", area_col=AREA, ext_col="ell_c_front", only_resolved: bool = False) -> list[dict]:
     """ln(y − μ_K) past the plateau against each candidate (a quadratic in ln X), ranked by the
-    leave-one-out rms; the points are those where every candidate is finite and positive."""
-    rr = past_plateau(rows, y)
+    leave-one-out rms; the points are those where every candidate is finite and positive (``only_resolved``:
+    and the critical area resolved, :func:`resolved`)."""
+    rr = [r for r in past_plateau(rows, y) if not only_resolved or resolved(r)]
     rr = [r for r in rr if all(np.all(np.isfinite(_candidate([r], c, area_col, ext_col)))
                                and _candidate([r], c, area_col, ext_col)[0] > 0 for _, c in CANDIDATES)]
     if len(rr) < 5:
@@ -141,16 +158,19 @@ def collapse(rows, y="mu_M_first", area_col="A_c_qs_over_LW", ext_col="ell_c") -
     return out
 
 
-def area_law(rows, y="mu_M_first", col="A_c_qs_over_LW", past: bool = False) -> dict | None:
+def area_law(rows, y="mu_M_first", col=AREA, past: bool = False, only_resolved: bool = False) -> dict | None:
     """μ_M = μ_K + (μ_S − μ_K)·A_c/(LW) against y: mean and rms of ln(A_c/(LW) / excess) over the points with
     a finite critical area below the whole base (``past``: and past the plateau, where the law is not
-    trivially met by A_c ≈ LW and μ_M ≈ μ_S), and the fraction of them within ±10 %."""
+    trivially met by A_c ≈ LW and μ_M ≈ μ_S; ``only_resolved``: and a resolved area, :func:`resolved`), and
+    the fraction of them within ±10 %."""
     rr = [r for r in rows if math.isfinite(float(r.get(col, math.nan))) and 0 < float(r[col]) < 1
-          and math.isfinite(float(r[y])) and excess(r, y) > 0 and (not past or excess(r, y) < PLATEAU_CUT)]
+          and math.isfinite(float(r[y])) and excess(r, y) > 0 and (not past or excess(r, y) < PLATEAU_CUT)
+          and (not only_resolved or resolved(r))]
     if len(rr) < 3:
         return None
     lr = np.log([float(r[col]) / excess(r, y) for r in rr])
-    return {"n": len(rr), "column": col, "y": y, "past_plateau": past, "mean_ln_ratio": float(lr.mean()),
+    return {"n": len(rr), "column": col, "y": y, "past_plateau": past, "resolved_only": only_resolved,
+            "mean_ln_ratio": float(lr.mean()),
             "rms_ln_ratio": float(np.sqrt(np.mean(lr ** 2))), "within_10pct": float(np.mean(np.abs(lr) <= math.log(1.1)))}
 
 
@@ -231,7 +251,7 @@ def cost_projection(rows) -> dict | None:
 def front(run_dir: Path, event: int = 0) -> dict:
     """The switch times of a bulk slip over the base (``base_maps.npz``), its nucleation point, and the
     speed of its front: least squares of the distance from where the dynamic front starts against the
-    switch time, over the nodes it reached (switch time after the cycle's last quasi-static step, when the
+    switch time, over the nodes it reached (switch time after the critical time of the front rule, when the
     episode crept before); and along x on the row of nodes nearest y = W/2.  ``speed_episode``: the same fit
     from the episode's nucleation over every node the episode reached (its quasi-static creep included).  Wave speeds from the run's material: c_s, c_p and the Rayleigh
     speed c_R (Viktorov's approximation (0.862 + 1.14ν)/(1 + ν)·c_s)."""
@@ -255,12 +275,16 @@ def front(run_dir: Path, event: int = 0) -> dict:
     mu, lam = E / (2 * (1 + nu)), E * nu / ((1 + nu) * (1 - 2 * nu))
     cs, cp = math.sqrt(mu / rho), math.sqrt((lam + 2 * mu) / rho)
     cR = (0.862 + 1.14 * nu) / (1 + nu) * cs
-    # the dynamic front: the nodes that came unstuck after the last quasi-static step of the cycle (the
-    # episode may have crept quasi-statically before); it starts where the earliest of them are
-    t_qs = num(ev.get("t_A_c_quasi_static"))
-    t_dyn = t_qs if math.isfinite(t_qs) else (t0 if math.isfinite(t0) else -math.inf)
+    # the dynamic front: the nodes that came unstuck after the critical time of the front rule (the episode
+    # may have crept quasi-statically before); it starts where the earliest of them are
+    from frictionfem.block3d.observables import front_rule
+    g = cfg["geometry"]
+    dx = float(np.min(np.diff(np.unique(np.round(x, 12)))))
+    patch, t_c = front_rule(ts, z["trib"], float(g["W"]), float(g.get("H", 1.0)), float(z["t_start"][event]), cs, dx)
+    t_dyn = t_c if math.isfinite(t_c) else (t0 if math.isfinite(t0) else -math.inf)
     dyn = np.isfinite(ts) & (ts > t_dyn)
-    out = {"nucleation": [x0, y0], "nucleation_t": t0, "start_t": ev["start_t"], "t_last_quasi_static": t_dyn,
+    out = {"nucleation": [x0, y0], "nucleation_t": t0, "start_t": ev["start_t"], "t_critical": t_dyn,
+           "A_c_over_LW": float(z["trib"][patch].sum() / z["trib"].sum()),
            "c_s": cs, "c_p": cp, "c_R": cR, "n_dynamic": int(dyn.sum()), "n_nodes": int(ts.size)}
     if dyn.any():
         first = dyn & (ts == ts[dyn].min())
@@ -319,7 +343,7 @@ def plot_front(fr: dict, path: Path, title: str = "") -> Path:
     if se:
         sub.append(f"episode front {se:.2g} = {se / fr['c_s']:.2f} c_s = {se / fr['c_R']:.2f} c_R")
     if sp:
-        sub.append(f"after the last quasi-static step {sp:.3g} = {sp / fr['c_s']:.2f} c_s")
+        sub.append(f"after the critical patch {sp:.3g} = {sp / fr['c_s']:.2f} c_s")
     axes[1].set_title("the episode that became the bulk slip" + ("\n" + "; ".join(sub) if sub else ""), fontsize=9)
     axes[0].legend(loc="upper right", fontsize=7)
     if title:
@@ -380,16 +404,28 @@ def plot_mu(rows, rows2d, path: Path) -> Path:
 
 
 def plot_area(rows, path: Path) -> Path:
-    """The excess of the first cycle against A_c/(LW) (quasi-static critical area), one marker per shape,
-    with the line μ_M = μ_K + (μ_S − μ_K)·A_c/(LW)."""
+    """The excess of the first cycle against A_c/(LW) (the front rule's critical patch, with its range over
+    the rule's variants; open markers: not resolved), one marker per shape, with the line
+    μ_M = μ_K + (μ_S − μ_K)·A_c/(LW)."""
     from frictionfem.io.plots import new_figure, save_png
-    fig, ax = new_figure(figsize=(6, 4.6))
+    fig, ax = new_figure(figsize=(6.4, 4.8))
     markers = "osD^vP"
     for i, (L, W) in enumerate(shapes(rows)):
-        rr = [r for r in rows if (r["L"], r["W"]) == (L, W) and math.isfinite(r["A_c_qs_over_LW"])]
-        ax.plot([r["A_c_qs_over_LW"] for r in rr], [excess(r) for r in rr], markers[i % 6], label=f"L/H {L:g}, W/H {W:g}")
+        rr = [r for r in rows if (r["L"], r["W"]) == (L, W) and math.isfinite(float(r.get(AREA, math.nan)))]
+        if not rr:
+            continue
+        a = np.array([r[AREA] for r in rr])
+        e = np.array([excess(r) for r in rr])
+        err = np.array([[r[AREA] - r[f"{AREA}_lo"], r[f"{AREA}_hi"] - r[AREA]] for r in rr]).T
+        ok = np.array([resolved(r) for r in rr])
+        c = f"C{i % 10}"
+        ax.errorbar(a, e, xerr=err, fmt="none", ecolor=c, lw=0.8, alpha=0.6)
+        ax.plot(a[ok], e[ok], markers[i % 6], color=c, label=f"L/H {L:g}, W/H {W:g}")
+        ax.plot(a[~ok], e[~ok], markers[i % 6], color=c, mfc="none")
     ax.plot([0, 1], [0, 1], "k--", lw=0.8, label="μ_M = μ_K + (μ_S − μ_K) A_c/(LW)")
-    ax.set_xlabel("A_c / (LW)  (last quasi-static area before the bulk slip)")
+    ax.set_xlim(-0.02, 1.02)
+    ax.set_ylim(0, 1.02)
+    ax.set_xlabel("A_c / (LW)  (critical patch by the front rule; bars: the rule's variants; open: not resolved)")
     ax.set_ylabel("(μ_M,first − μ_K) / (μ_S − μ_K)")
     ax.legend(fontsize=7)
     return save_png(fig, path)
@@ -408,13 +444,15 @@ def report(rows_all: list[dict], rows2d: list[dict], out: Path) -> dict:
         return rep
     rep["fits_steady"] = fits(rows, "mu_M_steady")
     rep["fits_first"] = fits(rows, "mu_M_first")
-    rep["collapse_first"] = collapse(rows, "mu_M_first", "A_c_qs_over_LW", "ell_c")
-    rep["collapse_steady"] = collapse(rows, "mu_M_steady", "A_c_qs_over_LW_steady", "ell_c_steady")
-    rep["area_law_first"] = area_law(rows, "mu_M_first", "A_c_qs_over_LW")
+    rep["collapse_first"] = collapse(rows, "mu_M_first", AREA, "ell_c_front", only_resolved=True)
+    rep["collapse_steady"] = collapse(rows, "mu_M_steady", f"{AREA}_steady", "ell_c_front_steady")
+    rep["n_resolved"] = sum(resolved(r) for r in rows)
+    rep["area_law_first"] = area_law(rows, "mu_M_first", AREA)
+    rep["area_law_first_resolved"] = area_law(rows, "mu_M_first", AREA, only_resolved=True)
+    rep["area_law_first_past"] = area_law(rows, "mu_M_first", AREA, past=True)
+    rep["area_law_steady_past"] = area_law(rows, "mu_M_steady", f"{AREA}_steady", past=True)
+    rep["area_law_first_qs"] = area_law(rows, "mu_M_first", "A_c_qs_over_LW")
     rep["area_law_first_bulk_start"] = area_law(rows, "mu_M_first", "A_c_over_LW")
-    rep["area_law_steady"] = area_law(rows, "mu_M_steady", "A_c_qs_over_LW_steady")
-    rep["area_law_first_past"] = area_law(rows, "mu_M_first", "A_c_qs_over_LW", past=True)
-    rep["area_law_steady_past"] = area_law(rows, "mu_M_steady", "A_c_qs_over_LW_steady", past=True)
     rep["trends_first"] = trends(rows, "mu_M_first")
     rep["trends_steady"] = trends(rows, "mu_M_steady")
     rep["cost"] = cost_projection(rows_all)
@@ -422,7 +460,8 @@ def report(rows_all: list[dict], rows2d: list[dict], out: Path) -> dict:
     rep["core_hours"] = float(sum(float(r["wall_time_s"]) for r in rows if math.isfinite(float(r["wall_time_s"]))) / 3600)
     rep["figures"] = [str(plot_mu(rows, rows2d, out / "law_block3d.png")), str(plot_area(rows, out / "law_block3d_area.png"))]
     rep["table"] = [{k: r[k] for k in ("L", "W", "P_ext", "F_N", "mu_M_first", "mu_M_steady", "mu_M_steady_stderr",
-                                       "A_c_over_LW", "A_c_qs_over_LW", "ell_c", "n_slip_events", "wall_time_s")}
+                                       "A_c_over_LW", "A_c_qs_over_LW", AREA, f"{AREA}_lo", f"{AREA}_hi",
+                                       "ell_c_front", "n_slip_events", "wall_time_s")}
                     for r in sorted(rows, key=lambda r: (r["L"], r["W"], r["P_ext"]))]
     rundir.write_json_atomic(out / "report.json", rep)
     rundir.write_text_atomic(out / "report.md", markdown(rep))
@@ -442,7 +481,7 @@ def markdown(rep: dict) -> str:
     L = [f"# 3D law study: {rep['n_ok']} of {rep['n_points']} points finished, {rep.get('core_hours', 0):.2f} core-hours", ""]
     if "table" not in rep:
         return "\n".join(L + [rep.get("note", "")]) + "\n"
-    L += ["| L/H | W/H | P_ext | F_N | μ_M first | μ_M steady ± s.e. | A_c/(LW) at bulk start | A_c,qs/(LW) | ℓ_c/L | slips | wall s |",
+    L += ["| L/H | W/H | P_ext | F_N | μ_M first | μ_M steady ± s.e. | A_c/(LW) [variants] | ℓ_c/L | A_c,qs/(LW) (slip-rate rule) | slips | wall s |",
           "|---|---|---|---|---|---|---|---|---|---|---|"]
     def f(v, fmt):
         return format(v, fmt) if isinstance(v, float) and math.isfinite(v) else "–"
@@ -450,7 +489,9 @@ def markdown(rep: dict) -> str:
         st = (f"{f(r['mu_M_steady'], '.4f')} ± {f(r['mu_M_steady_stderr'], '.4f')}" if math.isfinite(r["mu_M_steady"])
               else "– (slides steadily)" if r["n_slip_events"] == 1 else "–")
         L.append(f"| {r['L']:g} | {r['W']:g} | {r['P_ext']:g} | {r['F_N']:.4g} | {f(r['mu_M_first'], '.4f')} | {st} | "
-                 f"{f(r['A_c_over_LW'], '.3f')} | {f(r['A_c_qs_over_LW'], '.3f')} | {f(r['ell_c'] / r['L'], '.3f')} | "
+                 f"{f(r[AREA], '.2f')} [{f(r[AREA + '_lo'], '.2f')}, {f(r[AREA + '_hi'], '.2f')}]"
+                 f"{'' if resolved(r) else ' (not resolved)'} | {f(r['ell_c_front'] / r['L'], '.2f')} | "
+                 f"{f(r['A_c_qs_over_LW'], '.2f')} | "
                  f"{r['n_slip_events']:.0f} | {r['wall_time_s']:.0f} |")
     L += ["", "## Exponents a of μ_M − μ_K = C F_N^a past the plateau (95 % pairs-bootstrap CI)", "",
           "| shape | after-slip mean | first cycle |", "|---|---|---|"]
@@ -463,11 +504,12 @@ def markdown(rep: dict) -> str:
             L.append(f"| {e['candidate']} | {e['n']} | {e['rms_loo']:.3f} | {e['rms']:.3f} |")
     L += ["", "## μ_M = μ_K + (μ_S − μ_K)·A_c/(LW)", "",
           "| area | y | points | n | mean ln(pred/meas) | rms | within ±10 % |", "|---|---|---|---|---|---|---|"]
-    for k in ("area_law_first", "area_law_first_bulk_start", "area_law_steady", "area_law_first_past",
-              "area_law_steady_past"):
+    for k in ("area_law_first", "area_law_first_resolved", "area_law_first_past", "area_law_steady_past",
+              "area_law_first_qs", "area_law_first_bulk_start"):
         a = rep.get(k)
         if a:
-            L.append(f"| {a['column']} | {a['y']} | {'past the plateau' if a.get('past_plateau') else 'all'} | {a['n']} | "
+            pts = ("past the plateau" if a.get("past_plateau") else "all") + (", resolved" if a.get("resolved_only") else "")
+            L.append(f"| {a['column']} | {a['y']} | {pts} | {a['n']} | "
                      f"{a['mean_ln_ratio']:+.3f} | {a['rms_ln_ratio']:.3f} | {100 * a['within_10pct']:.0f} % |")
     L += ["", "## Does μ_M fall as P_ext, L or W grows? (steps between neighbouring values)", "",
           "| family | first: falls / rises / flat | steady: falls / rises / flat |", "|---|---|---|"]

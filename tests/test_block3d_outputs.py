@@ -242,8 +242,9 @@ def _fake_observer():
     import scipy.sparse as sp
     ops = SimpleNamespace(n_base_nodes=nb, n_tangential=2, base_xy=xy, trib=trib, base_x=np.arange(2 * nb),
                           L=1.0, W=1.0, nx=2, ny=2, K=sp.csr_matrix((2 * nb, 2 * nb)), m=np.ones(2 * nb))
-    cfg = SimpleNamespace(geometry=SimpleNamespace(L=1.0, W=1.0), loading=SimpleNamespace(P_ext=0.01, V=1e-4),
-                          output=SimpleNamespace(history_every=1), friction=SimpleNamespace(v_c=1e-3))
+    cfg = SimpleNamespace(geometry=SimpleNamespace(L=1.0, W=1.0, H=1.0), loading=SimpleNamespace(P_ext=0.01, V=1e-4),
+                          output=SimpleNamespace(history_every=1), friction=SimpleNamespace(v_c=1e-3),
+                          material=SimpleNamespace(E=1.0, nu=0.25, rho=1.0))
     return Observer3D(ops, cfg, t_push=1.0), xy
 
 
@@ -325,3 +326,19 @@ def test_front_x_is_the_2d_rule_row_by_row():
     assert obs.front_x(un) == pytest.approx((0.75 + 1.0 + 0.0) / 3)
     A, ax, ay = obs.slipped(un)
     assert ax == 1.0          # the extent spans the detached node
+
+
+def test_the_front_rule_of_the_summary_is_the_rule_applied_to_the_saved_switch_times(run):
+    """summary.json's A_c_front_over_LW and ell_c_front are front_rule on the switch times base_maps.npz
+    holds (the same numbers the sweep's rows compute from the maps), and lie in [0, 1]·(LW) and [0, L]."""
+    from frictionfem.block3d.observables import FRONT_SLOW, FRONT_WINDOW, front_rule_of_maps
+    out, _ = run
+    s, z = _summary(out), _maps(out)
+    c_s = math.sqrt(1.0 / (2.0 * 1.34))
+    (per,) = front_rule_of_maps(z, W, 1.0, L, c_s, ((FRONT_SLOW, FRONT_WINDOW),))
+    assert len(per) == s["n_slip_events"] == 1
+    assert s["A_c_front_over_LW"] == pytest.approx([a for a, _ in per], abs=1e-12)
+    assert s["ell_c_front"] == pytest.approx([e for _, e in per], abs=1e-12)
+    assert 0.0 <= s["A_c_front_over_LW"][0] <= 1.0 + 1e-9 and 0.0 <= s["ell_c_front"][0] <= L
+    ev = s["events"][0]
+    assert ev["t_A_c_front"] <= ev["start_t"]

@@ -256,3 +256,73 @@ def test_two_line_front_is_nan_outside_the_physical_range():
     fit = two_line_fit(r, low)
     assert fit is not None and fit[1] < 0
     assert math.isnan(two_line_front(r, low))
+
+
+# ------------------------------------------------------------------ the critical patch by the front rule
+
+def _grid(nx=41, ny=11, L=4.0, W=1.0):
+    x, y = np.meshgrid(np.linspace(0, L, nx), np.linspace(0, W, ny), indexing="ij")
+    wx = np.full(nx, L / (nx - 1)); wx[[0, -1]] *= 0.5
+    wy = np.full(ny, W / (ny - 1)); wy[[0, -1]] *= 0.5
+    return x.ravel(), y.ravel(), np.outer(wx, wy).ravel()
+
+
+def test_critical_patch_finds_where_a_creeping_front_turns_fast():
+    """A straight front creeps from x = 0 at 0.002 to x_c = 1.5, then runs at 0.4 to x = L: the patch is the
+    crept part (x ≤ x_c, to within one column dx = 0.1), and neither the threshold nor the window, varied
+    between the two speeds, moves it; a shuffled node order gives the same patch."""
+    from frictionfem.fronts import critical_patch
+    x, y, a = _grid()
+    x_c, v1, v2, dx = 1.5, 0.002, 0.4, 0.1
+    t_star = x_c / v1
+    ts = np.where(x <= x_c, x / v1, t_star + (x - x_c) / v2)
+    t_start = ts.max()
+    for v_slow, window in ((0.01, 5.0), (0.02, 5.0), (0.04, 5.0), (0.02, 2.5), (0.02, 10.0)):
+        patch, tc = critical_patch(ts, a, 1.0, t_start, v_slow, window, dx)
+        front = x[patch].max()
+        assert x_c - dx - 1e-9 <= front <= x_c + 1e-9, (v_slow, window, front)
+        assert np.array_equal(patch, x <= front + 1e-9)
+        assert t_star - window - dx / v1 <= tc <= t_star, (v_slow, window, tc)
+    ref, _ = critical_patch(ts, a, 1.0, t_start, 0.02, 5.0, dx)
+    perm = np.random.default_rng(0).permutation(x.size)
+    patch, _ = critical_patch(ts[perm], a[perm], 1.0, t_start, 0.02, 5.0, dx)
+    assert np.array_equal(patch, ref[perm])
+
+
+def test_critical_patch_keeps_a_patch_left_slipping_and_is_empty_for_one_fast_front():
+    """Nodes unstuck together (left slipping by the last bulk slip) and quiet for longer than the window are a
+    slow patch, though they switched at one instant; a base swept by one fast front from a stuck state has
+    no patch (t_c = −inf); nodes switching after t_start, or never, are not in it."""
+    from frictionfem.fronts import critical_patch
+    x, y, a = _grid()
+    ts = np.where(x <= 1.0, 100.0, 200.0 + (x - 1.0) / 0.4)
+    patch, tc = critical_patch(ts, a, 1.0, ts.max(), 0.02, 5.0, 0.1)
+    assert np.array_equal(patch, x <= 1.0 + 1e-9) and 100.0 <= tc < 200.0
+    fast = 50.0 + x / 0.4
+    patch, tc = critical_patch(fast, a, 1.0, fast.max(), 0.02, 5.0, 0.1)
+    assert not patch.any() and tc < 50.0
+    late = ts.copy()
+    late[:5] = np.nan
+    late[5] = ts.max() + 1.0
+    patch, _ = critical_patch(late, a, 1.0, ts.max(), 0.02, 5.0, 0.1)
+    assert not patch[:6].any() and patch[6:].sum() > 0
+
+
+def test_critical_patch_refuses_bad_input():
+    from frictionfem.fronts import critical_patch
+    with pytest.raises(ValueError, match="shape"):
+        critical_patch(np.zeros(3), np.ones(4), 1.0, 1.0, 0.01, 1.0)
+    with pytest.raises(ValueError, match="window"):
+        critical_patch(np.zeros(3), np.ones(3), 1.0, 1.0, 0.01, 0.0)
+    with pytest.raises(ValueError, match="dx"):
+        critical_patch(np.zeros(3), np.ones(3), 1.0, 1.0, 0.01, 1.0, -0.1)
+
+
+def test_rows_front_x_is_the_mean_of_the_row_fronts():
+    from frictionfem.fronts import rows_by_y, rows_front_x
+    x, y, a = _grid(nx=5, ny=3, L=1.0, W=1.0)
+    rows = rows_by_y(x, y)
+    assert len(rows) == 3 and all(np.all(np.diff(x[r]) > 0) for r in rows)
+    flags = (x <= 0.25 + 1e-9) | ((y == 1.0) & (x <= 0.75 + 1e-9))
+    # rows y = 0, 0.5: run to x = 0.25 -> front 0.375; row y = 1: to 0.75 -> 0.875
+    assert rows_front_x(flags, x, rows, 1.0) == pytest.approx((0.375 + 0.375 + 0.875) / 3)

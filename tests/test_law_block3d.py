@@ -47,6 +47,9 @@ def _rows(a=-0.3, C=0.05, area_law=False, rng=None):
                          "A_c_qs_x_extent": float(rng.uniform(0.3, 1.0)), "A_c_qs_over_LW_steady": A,
                          "A_c_qs_x_extent_steady": float(rng.uniform(0.3, 1.0)), "ell_c": float(rng.uniform(0.3, 1.0)) * L,
                          "ell_c_steady": float(rng.uniform(0.3, 1.0)) * L, "n_slip_events": 4.0,
+                         "A_c_front_over_LW": A, "A_c_front_over_LW_lo": A - 0.02, "A_c_front_over_LW_hi": A + 0.03,
+                         "A_c_front_over_LW_steady": A, "ell_c_front": float(rng.uniform(0.3, 1.0)) * L,
+                         "ell_c_front_steady": float(rng.uniform(0.3, 1.0)) * L,
                          "wall_time_s": 100.0 * L ** 2 * W * (P / 0.006) ** 0.5, "status": "ok"})
     return rows
 
@@ -84,6 +87,20 @@ def test_the_area_law_is_exact_only_when_the_excess_is_the_area():
     assert other["rms_ln_ratio"] > 0.2
 
 
+def test_unresolved_areas_are_left_out_only_when_asked():
+    """A point whose front-rule area spreads over more than RESOLVED_SPREAD across the rule's variants is not
+    resolved: area_law(only_resolved=True) and the first-cycle collapse leave it out, the plain law keeps it."""
+    st = _study()
+    rows = _rows(area_law=True)
+    for r in rows[:7]:
+        r["A_c_front_over_LW_lo"], r["A_c_front_over_LW_hi"] = r["A_c_front_over_LW"] - 0.2, r["A_c_front_over_LW"]
+    assert sum(st.resolved(r) for r in rows) == len(rows) - 7
+    assert st.area_law(rows)["n"] == len(rows)
+    assert st.area_law(rows, only_resolved=True)["n"] == len(rows) - 7
+    n_all = st.collapse(rows, "mu_M_first")[0]["n"]
+    assert st.collapse(rows, "mu_M_first", only_resolved=True)[0]["n"] == n_all - 7
+
+
 def test_trends_count_the_falls():
     st = _study()
     t = st.trends(_rows(a=-0.3), "mu_M_first")
@@ -118,14 +135,16 @@ def test_front_speed_of_synthetic_switch_times(tmp_path):
     x, y = [a.ravel() for a in np.meshgrid(np.linspace(0, 2, 21), np.linspace(0, 1, 11))]
     v, t1, (x0, y0) = 0.3, 50.0, (0.0, 0.5)
     ts = t1 + np.hypot(x - x0, y - y0) / v
-    ts[(x < 0.15)] = 10.0          # crept earlier (before the last quasi-static step at 40)
-    np.savez(tmp_path / "base_maps.npz", x=x, y=y, switch_t=ts[None, :])
-    ev = {"nucleation_x": 0.0, "nucleation_y": 0.5, "nucleation_t": 10.0, "start_t": float(ts.max()),
-          "t_A_c_quasi_static": 40.0}
+    ts[(x < 0.15)] = 10.0          # crept earlier: the critical patch of the front rule
+    trib = np.full(x.size, 0.01)
+    np.savez(tmp_path / "base_maps.npz", x=x, y=y, switch_t=ts[None, :], trib=trib, t_start=np.array([ts.max()]))
+    ev = {"nucleation_x": 0.0, "nucleation_y": 0.5, "nucleation_t": 10.0, "start_t": float(ts.max())}
     (tmp_path / "summary.json").write_text(json.dumps({"events": [ev]}))
-    (tmp_path / "config.toml").write_text('[material]\nE = 1.0\nnu = 0.25\nrho = 1.0\n')
+    (tmp_path / "config.toml").write_text('[geometry]\nL = 2.0\nW = 1.0\nH = 1.0\n[material]\nE = 1.0\nnu = 0.25\nrho = 1.0\n')
     fr = st.front(tmp_path)
     assert fr["n_dynamic"] == int(np.sum(x >= 0.15))
+    assert fr["A_c_over_LW"] == pytest.approx(np.mean(x < 0.15))
+    assert 10.0 <= fr["t_critical"] < t1
     # the dynamic front's start: its earliest nodes, on the mid row at x = 0.2
     assert fr["dynamic_start"] == pytest.approx([0.2, 0.5])
     mu, lam = 1.0 / 2.5, 0.25 / (1.25 * 0.5)
@@ -167,6 +186,7 @@ def test_quick_pipeline_runs_the_3d_sweep_and_its_report(tmp_path):
     rep = st.main(["--quick", "--out", str(tmp_path)])
     assert rep["n_ok"] == rep["n_points"] == 6
     assert all(0 < r["A_c_qs_over_LW"] <= 1 for r in rep["table"])
+    assert all(r["A_c_front_over_LW_lo"] <= r["A_c_front_over_LW"] <= r["A_c_front_over_LW_hi"] <= 1 for r in rep["table"])
     assert all(r["mu_M_first"] <= MU_S for r in rep["table"])
     run = next((tmp_path / "points").iterdir())
     fr = st.main(["--front", str(run), "--out", str(tmp_path / "front")])

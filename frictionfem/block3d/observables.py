@@ -49,7 +49,11 @@ critical area A_c (per bulk slip)
     the last step of the cycle, while pushing and before the bulk slip, at which the largest slip
     rate was at most ``fast_rate`` = min(v_c, 10 V): the rule of the 2D block's ℓ_c
     ``last_quasi_static``, and the 3D analogue of ℓ_c.  NaN when no step of the cycle was
-    quasi-static (the 2D block then takes ℓ at the bulk start).
+    quasi-static (the 2D block then takes ℓ at the bulk start).  This slip-rate rule misses a fast
+    front that runs at slip rates below ``fast_rate`` (common at low loads), so the front rule is the
+    one to use: ``A_c_front``, the patch the front had swept at the latest time before the bulk slip
+    at which it advanced slower than ``FRONT_SLOW``·c_s averaged over ``FRONT_WINDOW``·H/c_s
+    (:func:`front_rule`, from the switch times of the nodes); ``ell_c_front`` its front along x.
 energy budget and force balance
     as in 2D: work in by the rod and by the top pressure (``dW_rod``, ``dW_top`` of each step),
     viscous and frictional dissipation (``dD_visc``, ``dD_fric``), the θ-scheme's numerical
@@ -68,12 +72,23 @@ import math
 import numpy as np
 
 from ..block.observables import Observer as _Observer2D, add_step_work, mu_M_flags, steady_mu_M
-from ..fronts import front_extent
+from ..fronts import critical_patch, rows_by_y, rows_front_x
 
-__all__ = ["Observer3D", "HISTORY_COLUMNS", "PRECURSOR_COLUMNS", "SLIP_THRESHOLD", "STUCK", "SLIPPING", "LIFTED"]
+__all__ = ["Observer3D", "HISTORY_COLUMNS", "PRECURSOR_COLUMNS", "SLIP_THRESHOLD", "STUCK", "SLIPPING", "LIFTED",
+           "FRONT_SLOW", "FRONT_WINDOW", "FRONT_RULE_VARIANTS", "front_rule", "front_rule_of_maps"]
 
 #: a slipping node counts as unstuck above this fraction of the rod speed loading.V
 SLIP_THRESHOLD = 0.1
+
+#: the front rule of the critical patch (:func:`front_rule`): a front slower than FRONT_SLOW·c_s, averaged over
+#: FRONT_WINDOW·H/c_s, counts as quasi-static.  The creeping precursor advances at ~0.003 c_s, the bulk slip's
+#: front at ~0.6 c_s; over the window the threshold is ~10 element areas per unit width at H/10 (a single
+#: node switching does not make a front fast).
+FRONT_SLOW = 0.02
+FRONT_WINDOW = 5.0
+#: the rule's sensitivity: (FRONT_SLOW, FRONT_WINDOW) halved and doubled one at a time
+FRONT_RULE_VARIANTS = ((0.5 * FRONT_SLOW, FRONT_WINDOW), (2.0 * FRONT_SLOW, FRONT_WINDOW),
+                       (FRONT_SLOW, 0.5 * FRONT_WINDOW), (FRONT_SLOW, 2.0 * FRONT_WINDOW))
 
 #: base state of a stuck node (or one creeping below the threshold), in the maps and the VTK field
 #: ``base_state`` (which is −1 off the friction base)
@@ -137,8 +152,9 @@ class Observer3D:
         self._ext_prev = (0.0, 0.0)
         # the friction nodes by row of equal y, each sorted by x: the front along x, row by row
         xy = ops.base_xy
-        self._rows_x = [idx[np.argsort(xy[idx, 0], kind="stable")]
-                        for idx in (np.flatnonzero(np.isclose(xy[:, 1], yv)) for yv in np.unique(np.round(xy[:, 1], 12)))]
+        self._rows_x = rows_by_y(xy[:, 0], xy[:, 1])
+        m = cfg.material
+        self.c_s = math.sqrt(m.E / (2.0 * (1.0 + m.nu)) / m.rho)
         self._qs_front = math.nan
         self._s_prev = None                 # the step before (for the map just before a bulk slip)
         self._u0 = np.zeros(ops.base_x.size)    # base tangential displacement at the start of the push
@@ -152,8 +168,7 @@ class Observer3D:
         """The front along x of the unstuck nodes ``un``: per row of equal y the extent from x = 0 of the leading
         run of unstuck nodes (:func:`frictionfem.fronts.front_extent`, the 2D block's ℓ rule), averaged over
         the rows."""
-        x = self.ops.base_xy[:, 0]
-        return float(np.mean([front_extent(un[idx], x[idx], self.ops.L) for idx in self._rows_x]))
+        return rows_front_x(un, self.ops.base_xy[:, 0], self._rows_x, self.ops.L)
 
     def slip_rate(self, s) -> np.ndarray:
         """Per base node the tangential speed |v_t| of the step ``s``."""
@@ -293,6 +308,10 @@ class Observer3D:
               "A_c_front_x": self.front_x(self._un_prev), "A_c_quasi_static_front_x": self._qs_front,
               "cycle": self.cycle, "nucleation_x": ep.get("nucleation_x", math.nan),
               "nucleation_y": ep.get("nucleation_y", math.nan), "nucleation_t": ep.get("start_t", math.nan)}
+        g = self.cfg.geometry
+        patch, t_c = front_rule(self._since, self.ops.trib, g.W, g.H, s.t, self.c_s, self.ops.L / self.ops.nx)
+        ev.update({"A_c_front": float(self.ops.trib[patch].sum()), "t_A_c_front": t_c,
+                   "ell_c_front": self.front_x(patch)})
         fields = self.base_fields(s)
         ev.update(self._counts(fields["state"], "start"))
         self.events.append(ev)
@@ -447,7 +466,8 @@ class Observer3D:
             ``A_c_quasi_static`` (the 2D ℓ_c analogue), ``A_c_quasi_static_over_LW`` and
             ``A_c_quasi_static_x_extent`` (its extent along x: max − min x of its unstuck nodes); ``ell_c``
             and ``ell_c_bulk_start`` (the front along x, :meth:`front_x`, at the last quasi-static step and at
-            the step before the bulk slip: the 2D ℓ_c rule row by row); ``A_c_first``;
+            the step before the bulk slip: the 2D ℓ_c rule row by row); ``A_c_front_over_LW`` and
+            ``ell_c_front`` (the critical patch by the front rule, :func:`front_rule`); ``A_c_first``;
             ``precursors`` (:data:`PRECURSOR_COLUMNS`) and ``n_precursors``; ``events`` (per bulk slip
             its start and end, nucleation point and base-state counts); ``n_slip_events`` (started),
             ``n_slip_events_ended``, ``max_force_residual`` (and ``_rel``, over F_N),
@@ -470,6 +490,8 @@ class Observer3D:
                 "A_c_quasi_static": A_qs,
                 "A_c_over_A": [a / self.LW for a in A_c], "A_c_over_LW": [a / self.LW for a in A_c],
                 "A_c_quasi_static_over_LW": [a / self.LW for a in A_qs],
+                "A_c_front_over_LW": [e["A_c_front"] / self.LW for e in self.events],
+                "ell_c_front": [e["ell_c_front"] for e in self.events],
                 "precursors": [dict(p) for p in self.precursors], "n_precursors": len(self.precursors),
                 "n_slip_events": len(self.events), "n_slip_events_ended": self.n_events, "events": self.events,
                 "max_force_residual": self.max_force_residual,
@@ -477,3 +499,30 @@ class Observer3D:
                 "steps_by_phase": dict(self.steps_by_phase), "fast_rate": self.fast_rate,
                 "slip_threshold": self.v_threshold, "min_precursor_area": self.min_precursor_area,
                 "n_steps": self.n_steps, "flags": mu_M_flags(mu_M, float(getattr(self.cfg.friction, "mu_S", math.nan)))}
+
+
+def front_rule(switch_t, area, W: float, H: float, t_start: float, c_s: float, dx: float, slow: float = FRONT_SLOW,
+               window: float = FRONT_WINDOW):
+    """The critical patch of a bulk slip by the front rule: :func:`frictionfem.fronts.critical_patch` with
+    v_slow = ``slow``·c_s and a window of ``window``·H/c_s, the front's advance measured over the width
+    ``W`` to one node spacing ``dx``.  Returns (the patch's nodes, its time t_c)."""
+    return critical_patch(switch_t, area, W, t_start, slow * c_s, window * H / c_s, dx)
+
+
+def front_rule_of_maps(maps, W: float, H: float, L: float, c_s: float, variants=((FRONT_SLOW, FRONT_WINDOW),)):
+    """The front rule applied to every bulk slip of a run's ``base_maps.npz`` (its ``switch_t``, ``trib``,
+    ``t_start``, ``x``, ``y``), once per (slow, window) of ``variants``.  Returns per variant a list over
+    the bulk slips of (A_c/(LW), ℓ_c along x); an empty list when the maps hold no switch times."""
+    if "switch_t" not in getattr(maps, "files", maps):
+        return [[] for _ in variants]
+    trib, x, y = np.asarray(maps["trib"]), np.asarray(maps["x"]), np.asarray(maps["y"])
+    rows = rows_by_y(x, y)
+    dx = float(np.min(np.diff(np.unique(np.round(x, 12)))))
+    out = []
+    for slow, window in variants:
+        per = []
+        for ts, t0 in zip(np.asarray(maps["switch_t"]), np.asarray(maps["t_start"])):
+            patch, _ = front_rule(ts, trib, W, H, float(t0), c_s, dx, slow, window)
+            per.append((float(trib[patch].sum()) / (L * W), rows_front_x(patch, x, rows, L)))
+        out.append(per)
+    return out
