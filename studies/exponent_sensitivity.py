@@ -31,6 +31,8 @@ import time
 import tomllib
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
@@ -100,10 +102,36 @@ def run_case(entry: dict, out: Path, jobs: int, extra_set=None) -> dict:
             "test_passes": bool(abs(dev) <= entry["tolerance"] and n_ok)}
 
 
+def member_spread_by_load(entry: dict, out: Path, jobs: int, n: int) -> dict:
+    """For kinds without ensembles (the 3D block): ``n`` members, member i the entry's sweep with each load
+    P_ext scaled by 1 + 1e-6·z (z standard normal, seeded i, one per point), each fitted as the test fits."""
+    import statistics
+    rng_seeds = range(n)
+    (key, loads), = [(k, v) for k, v in entry["grid"].items() if k == "loading.P_ext"] or [(None, None)]
+    if key is None:
+        return {"status": "failed", "error": "the entry's grid has no loading.P_ext to perturb", "wall_s": 0.0}
+    members, wall = [], 0.0
+    for i in rng_seeds:
+        z = np.random.default_rng(i).standard_normal(len(loads))
+        e = dict(entry, grid=dict(entry["grid"], **{key: [float(P * (1 + 1e-6 * zi)) for P, zi in zip(loads, z)]}))
+        c = run_case(e, out / f"member_{i:03d}", jobs)
+        wall += c["wall_s"]
+        if c["status"] != "ok":
+            return {"status": c["status"], "wall_s": wall, "error": f"member {i}: {c.get('error', '')}"}
+        members.append({"member": i, "a": c["a"], "a_ci": c["a_ci"], "deviation": c["deviation"], "passes": c["test_passes"]})
+    a = [m["a"] for m in members]
+    return {"status": "ok", "wall_s": wall, "n": n, "members": members, "a_mean": statistics.fmean(a),
+            "a_sd": statistics.stdev(a) if n > 1 else math.nan, "a_min": min(a), "a_max": max(a),
+            "all_pass": all(m["passes"] for m in members), "perturbation": "P_ext × (1 + 1e-6·N(0, 1)) per point"}
+
+
 def member_spread(entry: dict, out: Path, jobs: int, n: int) -> dict:
     """The entry's sweep as an ensemble of ``n`` members a point (the top pressure perturbed per node by 1e-6,
     member i seeded i: the chaotic later cycles take other branches, as on another machine), each member's
-    points fitted as the test fits: the spread of a that the test's band must hold."""
+    points fitted as the test fits: the spread of a that the test's band must hold.  Kinds without ensembles
+    (the 3D block) perturb the loads instead (:func:`member_spread_by_load`)."""
+    if entry["kind"] != "block":
+        return member_spread_by_load(entry, out, jobs, n)
     import json
     import statistics
     from frictionfem.fit import fit_results
@@ -230,7 +258,7 @@ def main(argv=None):
         print(f"{name}: {a.members} perturbed members ...", flush=True)
         spread = member_spread(entry, out / f"members_{a.members}", a.jobs, a.members)
         if spread["status"] == "ok":
-            md += (f"\nPerturbed members ({spread['n']}, top pressure × (1 + 1e-6·N(0, 1)) per node): a = "
+            md += (f"\nPerturbed members ({spread['n']}, {spread.get('perturbation', 'top pressure × (1 + 1e-6·N(0, 1)) per node')}): a = "
                    + ", ".join(f"{m['a']:.4f}" for m in spread["members"])
                    + f"; mean {spread['a_mean']:.4f}, sd {spread['a_sd']:.4f}, range {spread['a_min']:.4f} … "
                    f"{spread['a_max']:.4f}; every member within the band: {'yes' if spread['all_pass'] else 'NO'} "

@@ -15,7 +15,9 @@ is the plane-strain limit of the 3D block (``models/sweep_law_block3d_plane_stra
 the viscous form the plane-strain reduction of the 3D law keeps, ``material.viscous_form = "deviatoric3d"``;
 the 3D block with ``geometry.plane_strain = true`` gives the same μ_M to round-off); its results
 (``law_block3d_plane_strain_h10.csv`` in the same folder, or ``--compare2d CSV``) are drawn on the same axes
-and set against every 3D point at the same L and P_ext (``--plane-strain`` runs that sweep too).
+and set against every 3D point at the same L and P_ext (``--plane-strain`` runs that sweep too).  The
+resolution check, H/20 against H/10 on the first cycle (``models/sweep_law_block3d_h20.toml``), is read from
+``law_block3d_h20.csv`` in the same folder when it is there.
 
 Definitions:
 
@@ -66,6 +68,8 @@ DATA = ROOT / "docs" / "results" / "data"
 FILE = "law_block3d_h10.csv"
 #: the 2D block at the study's parameters: its plane-strain limit (models/sweep_law_block3d_plane_strain.toml)
 FILE_2D = "law_block3d_plane_strain_h10.csv"
+#: the resolution check (models/sweep_law_block3d_h20.toml)
+FILE_H20 = "law_block3d_h20.csv"
 PLATEAU_CUT = 0.9
 #: the largest range of A_c/(LW) over the front rule's variants at which a point's critical area counts as resolved
 RESOLVED_SPREAD = 0.1
@@ -127,8 +131,8 @@ def _candidate(rows, name, area_col, ext_col) -> np.ndarray:
     if name == "F_N/W":
         return np.array([float(r["F_N"]) / float(r["W"]) for r in rows])
     if name == "A_c":
-        return np.array([float(r[area_col]) for r in rows])
-    return np.array([float(r[ext_col]) / float(r["L"]) for r in rows])
+        return np.array([float(r.get(area_col, math.nan)) for r in rows])
+    return np.array([float(r.get(ext_col, math.nan)) / float(r["L"]) for r in rows])
 
 
 def resolved(r) -> bool:
@@ -416,7 +420,7 @@ def plot_area(rows, path: Path) -> Path:
             continue
         a = np.array([r[AREA] for r in rr])
         e = np.array([excess(r) for r in rr])
-        err = np.array([[r[AREA] - r[f"{AREA}_lo"], r[f"{AREA}_hi"] - r[AREA]] for r in rr]).T
+        err = np.array([[r[AREA] - r.get(f"{AREA}_lo", r[AREA]), r.get(f"{AREA}_hi", r[AREA]) - r[AREA]] for r in rr]).T
         ok = np.array([resolved(r) for r in rr])
         c = f"C{i % 10}"
         ax.errorbar(a, e, xerr=err, fmt="none", ecolor=c, lw=0.8, alpha=0.6)
@@ -425,7 +429,7 @@ def plot_area(rows, path: Path) -> Path:
     ax.plot([0, 1], [0, 1], "k--", lw=0.8, label="μ_M = μ_K + (μ_S − μ_K) A_c/(LW)")
     ax.set_xlim(-0.02, 1.02)
     ax.set_ylim(0, 1.02)
-    ax.set_xlabel("A_c / (LW)  (critical patch by the front rule; bars: the rule's variants; open: not resolved)")
+    ax.set_xlabel("A_c / (LW), front rule (bars: its variants; open: not resolved)")
     ax.set_ylabel("(μ_M,first − μ_K) / (μ_S − μ_K)")
     ax.legend(fontsize=7)
     return save_png(fig, path)
@@ -433,8 +437,24 @@ def plot_area(rows, path: Path) -> Path:
 
 # ---------------------------------------------------------------------------------------------- report
 
-def report(rows_all: list[dict], rows2d: list[dict], out: Path) -> dict:
-    """Every table and figure of the study from its rows (finished and pending)."""
+def resolution(rows, rows_h20) -> list[dict]:
+    """The H/20 points against the H/10 points of the same L, W and P_ext: μ_M_first at H/20 / at H/10 − 1."""
+    out = []
+    for q in rows_h20:
+        if q.get("status") != "ok":
+            continue
+        m = [r for r in rows if (r["L"], r["W"]) == (q["L"], q["W"]) and math.isclose(r["P_ext"], q["P_ext"], rel_tol=1e-9)]
+        if m and math.isfinite(m[0]["mu_M_first"]):
+            out.append({"L": q["L"], "W": q["W"], "P_ext": q["P_ext"], "mu_M_first_h10": m[0]["mu_M_first"],
+                        "mu_M_first_h20": q["mu_M_first"], "diff": q["mu_M_first"] / m[0]["mu_M_first"] - 1,
+                        "A_c_h10": m[0].get(AREA, math.nan), "A_c_h20": q.get(AREA, math.nan),
+                        "wall_h20_s": q.get("wall_time_s", math.nan)})
+    return sorted(out, key=lambda e: e["P_ext"])
+
+
+def report(rows_all: list[dict], rows2d: list[dict], out: Path, rows_h20=()) -> dict:
+    """Every table and figure of the study from its rows (finished and pending), with the resolution check
+    (``rows_h20``, the H/20 points) when given."""
     from frictionfem.io import rundir
     out.mkdir(parents=True, exist_ok=True)
     rows = [r for r in rows_all if r.get("status") == "ok"]
@@ -457,9 +477,10 @@ def report(rows_all: list[dict], rows2d: list[dict], out: Path) -> dict:
     rep["trends_steady"] = trends(rows, "mu_M_steady")
     rep["cost"] = cost_projection(rows_all)
     rep["plane_strain"] = plane_strain_limit(rows, rows2d)
+    rep["resolution"] = resolution(rows, list(rows_h20))
     rep["core_hours"] = float(sum(float(r["wall_time_s"]) for r in rows if math.isfinite(float(r["wall_time_s"]))) / 3600)
     rep["figures"] = [str(plot_mu(rows, rows2d, out / "law_block3d.png")), str(plot_area(rows, out / "law_block3d_area.png"))]
-    rep["table"] = [{k: r[k] for k in ("L", "W", "P_ext", "F_N", "mu_M_first", "mu_M_steady", "mu_M_steady_stderr",
+    rep["table"] = [{k: r.get(k, math.nan) for k in ("L", "W", "P_ext", "F_N", "mu_M_first", "mu_M_steady", "mu_M_steady_stderr",
                                        "A_c_over_LW", "A_c_qs_over_LW", AREA, f"{AREA}_lo", f"{AREA}_hi",
                                        "ell_c_front", "n_slip_events", "wall_time_s")}
                     for r in sorted(rows, key=lambda r: (r["L"], r["W"], r["P_ext"]))]
@@ -523,6 +544,13 @@ def markdown(rep: dict) -> str:
             fs, ss = e["mu_M_first_diff"], e["mu_M_steady_diff"]
             L.append(f"| {e['L']:g} | {e['W']:g} | {e['P_ext']:g} | {100 * fs:+.1f} % | "
                      + (f"{100 * ss:+.1f} % |" if math.isfinite(ss) else "– |"))
+    if rep.get("resolution"):
+        L += ["", "## Resolution: H/20 against H/10, first cycle", "",
+              "| L/H | W/H | P_ext | μ_M first H/10 | H/20 | H/20 / H/10 − 1 | A_c/(LW) H/10 | H/20 | H/20 wall s |",
+              "|---|---|---|---|---|---|---|---|---|"]
+        for e in rep["resolution"]:
+            L.append(f"| {e['L']:g} | {e['W']:g} | {e['P_ext']:g} | {e['mu_M_first_h10']:.4f} | {e['mu_M_first_h20']:.4f} | "
+                     f"{100 * e['diff']:+.1f} % | {e['A_c_h10']:.2f} | {e['A_c_h20']:.2f} | {e['wall_h20_s']:.0f} |")
     c = rep.get("cost")
     if c and "pending_core_hours" in c:
         L += ["", f"Unfinished: {c['pending']} points, about {c['pending_core_hours']:.1f} core-hours more "
@@ -573,7 +601,8 @@ def main(argv=None):
         c2 = [data_dir / "results.csv"]
     else:
         c2 = a.compare2d if a.compare2d is not None else [data_dir / FILE_2D]
-    rep = report(rows, _rows_2d(c2), a.out)
+    h20 = read_rows(data_dir / FILE_H20) if (data_dir / FILE_H20).is_file() else []
+    rep = report(rows, _rows_2d(c2), a.out, h20)
     print(markdown(rep))
     print(f"wrote {a.out}/report.md, report.json and the figures")
     return rep

@@ -101,6 +101,16 @@ def test_unresolved_areas_are_left_out_only_when_asked():
     assert st.collapse(rows, "mu_M_first", only_resolved=True)[0]["n"] == n_all - 7
 
 
+def test_resolution_pairs_each_h20_point_with_its_h10_twin():
+    st = _study()
+    rows = _rows()
+    fine = [dict(r, mu_M_first=r["mu_M_first"] * 1.01) for r in rows if (r["L"], r["W"]) == (1.0, 1.0)][:3]
+    fine.append(dict(fine[0], L=8.0))          # no H/10 twin: left out
+    res = st.resolution(rows, fine)
+    assert len(res) == 3 and all(e["diff"] == pytest.approx(0.01) for e in res)
+    assert [e["P_ext"] for e in res] == sorted(e["P_ext"] for e in res)
+
+
 def test_trends_count_the_falls():
     st = _study()
     t = st.trends(_rows(a=-0.3), "mu_M_first")
