@@ -342,7 +342,7 @@ EXPECTATIONS = tomllib.loads(EXPECT.read_text(encoding="utf-8"))
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["oned", "block", "block_h10",
+@pytest.mark.parametrize("name", ["oned", "block", "block_h10", "block3d",
                                   # the study's resolution (H/20, resolve_fronts): ~5 min on 2 idle cores,
                                   # so not in the default run; ``-m slow`` (or ``-m study``) runs it
                                   pytest.param("block_h20", marks=pytest.mark.study)])
