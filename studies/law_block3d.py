@@ -17,7 +17,8 @@ the 3D block with ``geometry.plane_strain = true`` gives the same μ_M to round-
 (``law_block3d_plane_strain_h10.csv`` in the same folder, or ``--compare2d CSV``) are drawn on the same axes
 and set against every 3D point at the same L and P_ext (``--plane-strain`` runs that sweep too).  The
 resolution check, H/20 against H/10 on the first cycle (``models/sweep_law_block3d_h20.toml``), is read from
-``law_block3d_h20.csv`` in the same folder when it is there.
+``law_block3d_h20.csv`` in the same folder when it is there, and the widest block (W/H = 4,
+``models/sweep_law_block3d_wide.toml``) from ``law_block3d_wide_h10.csv``.
 
 Definitions:
 
@@ -68,7 +69,8 @@ DATA = ROOT / "docs" / "results" / "data"
 FILE = "law_block3d_h10.csv"
 #: the 2D block at the study's parameters: its plane-strain limit (models/sweep_law_block3d_plane_strain.toml)
 FILE_2D = "law_block3d_plane_strain_h10.csv"
-#: the resolution check (models/sweep_law_block3d_h20.toml)
+#: the widest block (models/sweep_law_block3d_wide.toml) and the resolution check (models/sweep_law_block3d_h20.toml)
+FILE_WIDE = "law_block3d_wide_h10.csv"
 FILE_H20 = "law_block3d_h20.csv"
 PLATEAU_CUT = 0.9
 #: the largest range of A_c/(LW) over the front rule's variants at which a point's critical area counts as resolved
@@ -589,6 +591,8 @@ def main(argv=None):
         csv = a.results / FILE if a.results.is_dir() else a.results
         data_dir = csv.parent
         rows = read_rows(csv)
+        if (data_dir / FILE_WIDE).is_file():
+            rows += read_rows(data_dir / FILE_WIDE)
     else:
         from frictionfem.sweep import load_sweep, run_sweep, sweep_from_dict
         sw = sweep_from_dict(QUICK, origin="law_block3d --quick") if a.quick else load_sweep(a.sweep)
