@@ -315,6 +315,7 @@ def front(run_dir: Path, event: int = 0) -> dict:
         out.update(speed_episode=ve, speed_episode_over_c_s=ve / cs, speed_episode_over_c_R=ve / cR,
                    speed_episode_over_c_p=ve / cp)
     out["_maps"] = (x, y, ts)
+    out["_patch"] = patch
     return out
 
 
@@ -343,14 +344,18 @@ def plot_front(fr: dict, path: Path, title: str = "") -> Path:
         ax.set_aspect("equal")
         ax.set_xlabel("x / H")
         ax.set_ylabel("y / H")
+    patch = fr.get("_patch")
+    if patch is not None and np.any(patch):
+        axes[0].scatter(x[patch], y[patch], facecolors="none", edgecolors="r", s=40, marker="s", lw=0.8,
+                        label=f"critical patch, A_c = {fr['A_c_over_LW']:.2f} LW")
     axes[0].set_title("every node (negative: crept before the episode)", fontsize=9)
     sp, se = fr.get("speed"), fr.get("speed_episode")
     sub = []
     if se:
         sub.append(f"episode front {se:.2g} = {se / fr['c_s']:.2f} c_s = {se / fr['c_R']:.2f} c_R")
     if sp:
-        sub.append(f"after the critical patch {sp:.3g} = {sp / fr['c_s']:.2f} c_s")
-    axes[1].set_title("the episode that became the bulk slip" + ("\n" + "; ".join(sub) if sub else ""), fontsize=9)
+        sub.append(f"beyond the critical patch {sp:.3g} = {sp / fr['c_s']:.2f} c_s")
+    axes[1].set_title("the episode that became the bulk slip" + ("\n" + "\n".join(sub) if sub else ""), fontsize=9)
     axes[0].legend(loc="upper right", fontsize=7)
     if title:
         fig.suptitle(title, fontsize=9)
