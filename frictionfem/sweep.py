@@ -591,8 +591,9 @@ def _front_rule_columns(rd: Path, cfg) -> dict:
     f = rd / "base_maps.npz"
     if not f.is_file():
         return nan
+    from .block.fronts import wave_speeds
     g, m = cfg.geometry, cfg.material
-    c_s = math.sqrt(m.E / (2.0 * (1.0 + m.nu)) / m.rho)
+    c_s = wave_speeds(m.E, m.nu, m.rho)["c_s"]
     with np.load(f) as z:
         per = front_rule_of_maps(z, g.W, g.H, g.L, c_s, ((FRONT_SLOW, FRONT_WINDOW),) + FRONT_RULE_VARIANTS)
     if not per[0]:

@@ -71,6 +71,7 @@ import math
 
 import numpy as np
 
+from ..block.fronts import wave_speeds
 from ..block.observables import Observer as _Observer2D, add_step_work, mu_M_flags, steady_mu_M
 from ..fronts import critical_patch, rows_by_y, rows_front_x
 
@@ -154,7 +155,7 @@ class Observer3D:
         xy = ops.base_xy
         self._rows_x = rows_by_y(xy[:, 0], xy[:, 1])
         m = cfg.material
-        self.c_s = math.sqrt(m.E / (2.0 * (1.0 + m.nu)) / m.rho)
+        self.c_s = wave_speeds(m.E, m.nu, m.rho)["c_s"]
         self._qs_front = math.nan
         self._s_prev = None                 # the step before (for the map just before a bulk slip)
         self._u0 = np.zeros(ops.base_x.size)    # base tangential displacement at the start of the push
