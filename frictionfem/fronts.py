@@ -112,10 +112,10 @@ def critical_patch(switch_t: np.ndarray, area: np.ndarray, width: float, t_start
     advances by whole columns).  The critical time t_c is the latest time ≤ ``t_start`` at which the front
     is slow: from it on, the front ran faster until the whole base was unstuck.  The window looks ahead,
     so that the patch stops where the fast front starts (a window looking back would count the first
-    v_slow·window + dx of the fast front in); windows end by ``t_start``.  Returns (the nodes with switch time ≤ t_c, t_c); the
-    patch is empty when the whole base was swept by one fast front (t_c before its first switch, or −inf
-    when no window ends by ``t_start``).  The swept area changes only where a
-    switch time enters or leaves the window, so those are the times tried."""
+    v_slow·window + dx of the fast front in); windows end by ``t_start``.  Returns (the nodes with switch
+    time ≤ t_c, t_c); the patch is empty when the whole base was swept by one fast front (t_c before its
+    first switch, or −inf when no window ends by ``t_start``).  The swept area changes only where a switch
+    time enters or leaves the window, so those are the times tried."""
     ts = np.asarray(switch_t, float)
     a = np.asarray(area, float)
     if ts.shape != a.shape:

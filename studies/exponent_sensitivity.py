@@ -106,12 +106,12 @@ def member_spread_by_load(entry: dict, out: Path, jobs: int, n: int) -> dict:
     """For kinds without ensembles (the 3D block): ``n`` members, member i the entry's sweep with each load
     P_ext scaled by 1 + 1e-6·z (z standard normal, seeded i, one per point), each fitted as the test fits."""
     import statistics
-    rng_seeds = range(n)
-    (key, loads), = [(k, v) for k, v in entry["grid"].items() if k == "loading.P_ext"] or [(None, None)]
-    if key is None:
-        return {"status": "failed", "error": "the entry's grid has no loading.P_ext to perturb", "wall_s": 0.0}
+    key = "loading.P_ext"
+    loads = entry["grid"].get(key)
+    if loads is None:
+        return {"status": "failed", "error": f"the entry's grid has no {key} to perturb", "wall_s": 0.0}
     members, wall = [], 0.0
-    for i in rng_seeds:
+    for i in range(n):
         z = np.random.default_rng(i).standard_normal(len(loads))
         e = dict(entry, grid=dict(entry["grid"], **{key: [float(P * (1 + 1e-6 * zi)) for P, zi in zip(loads, z)]}))
         c = run_case(e, out / f"member_{i:03d}", jobs)
