@@ -111,6 +111,28 @@ def test_locked_stick_slip_cycle_is_reported_at_once():
         assert np.allclose(S @ (np.concatenate([sol.v, sol.vz]) - V_tr), F, atol=1e-12)
 
 
+def test_singular_newton_system_gives_up_the_step():
+    """A Newton system singular in floating point (a slipping 3D node with a tiny but non-zero speed: the
+    μ/|v| stiffness across the slip direction swamps S and its two rows coincide to the last bit) must make
+    the base solve give up the time step, so that the stepper shortens it, not raise LinAlgError and end
+    the run.  Also a step that is not finite.  Neither may touch V or F."""
+    from frictionfem.block.interface import _newton_step
+    big = 4e29                                 # μ N / |v| at |v| ~ 1e-30, N ~ 1
+    S = np.eye(2)
+    singular = np.array([[big / 2 + 1.0, -big / 2], [-big / 2, big / 2 + 1.0]])
+    assert np.linalg.matrix_rank(singular) == 1          # the premise: S is lost in the rounding
+    for J in (singular, np.array([[np.nan, 0.0], [0.0, 1.0]])):
+        V, F = np.array([0.1, 0.2]), np.array([0.3, 0.4])
+        code = _newton_step(J, np.array([1.0, -1.0]), 2, np.array([0, 1]), 2, V, F, S, 1e-12)
+        assert code == -1
+        assert V.tolist() == [0.1, 0.2] and F.tolist() == [0.3, 0.4]
+    # a regular system still steps (0), and a residual within tolerance reports convergence (1)
+    V, F = np.zeros(2), np.zeros(2)
+    assert _newton_step(2 * np.eye(2), np.array([1.0, -1.0]), 2, np.array([0, 1]), 2, V, F, S, 1e-12) == 0
+    assert V.tolist() == [-0.5, 0.5] and F.tolist() == [-0.5, 0.5]
+    assert _newton_step(2 * np.eye(2), np.array([1e-13, 0.0]), 2, np.array([0, 1]), 2, V, F, S, 1e-12) == 1
+
+
 def test_contact_solve_lift_off():
     S, G = _two_node_S()
     # node 1 pulled up: it lifts (N = 0, f = 0) and opens a gap; node 0 stays in contact

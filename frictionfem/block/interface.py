@@ -181,18 +181,27 @@ def _free_row(r, J, a, F, S, row, U, nu):
 
 @njit(cache=True)
 def _newton_step(J, r, nr, U, nu, V, F, S, rtol):
-    """True when the residual ``r[:nr]`` is within ``rtol`` (max norm); otherwise one Newton step on the
-    unknown velocities ``V[U[:nu]]``, keeping F = S (V − V_tr), and False."""
+    """1 when the residual ``r[:nr]`` is within ``rtol`` (max norm); otherwise one Newton step on the
+    unknown velocities ``V[U[:nu]]``, keeping F = S (V − V_tr), and 0.  −1 when the Newton system is
+    singular in floating point or the step is not finite (V, F unchanged): the caller gives up this
+    time step, which is then shortened.  This happens when a slipping node's tangential speed is tiny
+    but not zero, where the μ/|v| stiffness across the slip direction swamps S."""
     rmax = 0.0
     for a in range(nr):
         rmax = max(rmax, abs(r[a]))
     if rmax <= rtol:
-        return True
-    dy = np.linalg.solve(J, -r)
+        return 1
+    try:
+        dy = np.linalg.solve(J, -r)
+    except Exception:  # numpy.linalg.LinAlgError: singular to machine precision
+        return -1
+    for b in range(nu):
+        if not np.isfinite(dy[b]):
+            return -1
     for b in range(nu):
         V[U[b]] += dy[b]
         _add_row(F, S, U[b], dy[b])
-    return False
+    return 0
 
 
 @njit(cache=True)
@@ -364,8 +373,11 @@ def _solve(V_tr, vz_target, S, v0, state0, law, mu_S, mu_K, v_c, unilateral, tol
                         J[a, col_of[i]] += dm * Fz
                     else:
                         _free_row(r, J, a, F, S, i, U, nu)
-                converged = _newton_step(J, r, nr, U, nu, V, F, S, tol * fscale)
-                if converged:
+                step = _newton_step(J, r, nr, U, nu, V, F, S, tol * fscale)
+                if step < 0:
+                    return 1, V, F, s, it
+                if step == 1:
+                    converged = True
                     break
                 rev_any = False
                 for a in range(nr):

@@ -29,9 +29,10 @@ from ..block.interface import (LOCKED_TWO_CYCLE, ContactSolution, _column_of, _f
                                _hold_normal, _initial_sets, _keep_only, _lift_or_land, _most_violating,
                                _newton_step, _node_states, _set_changes, _track_set, _zero_velocity,
                                raise_for_code)
+from ..block import interface as _interface2d
 from ..numba_cache import drop_stale_cache
 
-drop_stale_cache(__file__, friction.__file__)
+drop_stale_cache(__file__, _interface2d.__file__, friction.__file__)
 
 __all__ = ["solve_vector_interface"]
 
@@ -194,8 +195,12 @@ def _solve_vec(V_tr, vz_target, S, v0, state0, d, law, mu_S, mu_K, v_c, unilater
                             J[a, col_of[jq]] += g * Fz
                     else:
                         _free_row(r, J, a, F, S, row, U, nu)
-                converged = _newton_step(J, r, nu, U, nu, V, F, S, tol * fscale)
-                if converged:
+                step = _newton_step(J, r, nu, U, nu, V, F, S, tol * fscale)
+                if step < 0:
+                    state = np.empty(n, np.int8)
+                    return 1, V, F, state, it
+                if step == 1:
+                    converged = True
                     break
                 rev_any = False
                 for i in range(n):
