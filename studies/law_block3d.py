@@ -17,8 +17,10 @@ the 3D block with ``geometry.plane_strain = true`` gives the same μ_M to round-
 (``law_block3d_plane_strain_h10.csv`` in the same folder, or ``--compare2d CSV``) are drawn on the same axes
 and set against every 3D point at the same L and P_ext (``--plane-strain`` runs that sweep too).  The
 resolution check, H/20 against H/10 on the first cycle (``models/sweep_law_block3d_h20.toml``), is read from
-``law_block3d_h20.csv`` in the same folder when it is there, and the widest block (W/H = 4,
-``models/sweep_law_block3d_wide.toml``) from ``law_block3d_wide_h10.csv``.
+``law_block3d_h20.csv`` in the same folder when it is there, with its noise floor (the same H/10 points with
+the load perturbed by ±1e-6, ``models/sweep_law_block3d_h10_members.toml``) from ``law_block3d_h10_members.csv``,
+the after-slip mean at H/20 (``models/sweep_law_block3d_h20_slips.toml``) from ``law_block3d_h20_slips.csv``, and
+the widest block (W/H = 4, ``models/sweep_law_block3d_wide.toml``) from ``law_block3d_wide_h10.csv``.
 
 Definitions:
 
@@ -72,6 +74,11 @@ FILE_2D = "law_block3d_plane_strain_h10.csv"
 #: the widest block (models/sweep_law_block3d_wide.toml) and the resolution check (models/sweep_law_block3d_h20.toml)
 FILE_WIDE = "law_block3d_wide_h10.csv"
 FILE_H20 = "law_block3d_h20.csv"
+#: the resolution check's noise floor: its H/10 points with the load perturbed by ±1e-6
+#: (models/sweep_law_block3d_h10_members.toml)
+FILE_MEMBERS = "law_block3d_h10_members.csv"
+#: the resolution check of the after-slip mean: H/20 with 4 bulk slips (models/sweep_law_block3d_h20_slips.toml)
+FILE_H20_SLIPS = "law_block3d_h20_slips.csv"
 PLATEAU_CUT = 0.9
 #: the largest range of A_c/(LW) over the front rule's variants at which a point's critical area counts as resolved
 RESOLVED_SPREAD = 0.1
@@ -444,24 +451,52 @@ def plot_area(rows, path: Path) -> Path:
 
 # ---------------------------------------------------------------------------------------------- report
 
-def resolution(rows, rows_h20) -> list[dict]:
-    """The H/20 points against the H/10 points of the same L, W and P_ext: μ_M_first at H/20 / at H/10 − 1."""
+def resolution(rows, rows_h20, rows_members=()) -> list[dict]:
+    """The H/20 points against the H/10 points of the same L, W and P_ext: μ_M_first at H/20 / at H/10 − 1,
+    with the range of H/10 members whose load differs by a relative 1e-5 or less (``rows_members``) on the
+    same scale (NaN without members): a difference inside that range is not a mesh error."""
     out = []
     for q in rows_h20:
         if q.get("status") != "ok":
             continue
         m = [r for r in rows if (r["L"], r["W"]) == (q["L"], q["W"]) and math.isclose(r["P_ext"], q["P_ext"], rel_tol=1e-9)]
         if m and math.isfinite(m[0]["mu_M_first"]):
-            out.append({"L": q["L"], "W": q["W"], "P_ext": q["P_ext"], "mu_M_first_h10": m[0]["mu_M_first"],
+            mem = [e["mu_M_first"] / m[0]["mu_M_first"] - 1 for e in rows_members
+                   if e.get("status") == "ok" and (e["L"], e["W"]) == (q["L"], q["W"])
+                   and math.isclose(e["P_ext"], q["P_ext"], rel_tol=1e-5) and math.isfinite(e["mu_M_first"])]
+            out.append({"members_lo": min(mem, default=math.nan), "members_hi": max(mem, default=math.nan),
+                        "n_members": len(mem),"L": q["L"], "W": q["W"], "P_ext": q["P_ext"], "mu_M_first_h10": m[0]["mu_M_first"],
                         "mu_M_first_h20": q["mu_M_first"], "diff": q["mu_M_first"] / m[0]["mu_M_first"] - 1,
                         "A_c_h10": m[0].get(AREA, math.nan), "A_c_h20": q.get(AREA, math.nan),
                         "wall_h20_s": q.get("wall_time_s", math.nan)})
     return sorted(out, key=lambda e: e["P_ext"])
 
 
-def report(rows_all: list[dict], rows2d: list[dict], out: Path, rows_h20=()) -> dict:
+def resolution_steady(rows, rows_h20) -> list[dict]:
+    """The after-slip mean of the H/20 points with bulk slips after the first against the H/10 point of the
+    same L, W and P_ext: μ_M_steady at H/20 / at H/10 − 1, and its standard error from the two cycle
+    standard errors."""
+    out = []
+    for q in rows_h20:
+        if q.get("status") != "ok" or not math.isfinite(q.get("mu_M_steady", math.nan)):
+            continue
+        m = [r for r in rows if (r["L"], r["W"]) == (q["L"], q["W"]) and math.isclose(r["P_ext"], q["P_ext"], rel_tol=1e-9)
+             and math.isfinite(r.get("mu_M_steady", math.nan))]
+        if m:
+            a, b = m[0], q
+            ratio = b["mu_M_steady"] / a["mu_M_steady"]
+            se = ratio * math.hypot(a["mu_M_steady_stderr"] / a["mu_M_steady"], b["mu_M_steady_stderr"] / b["mu_M_steady"])
+            out.append({"L": q["L"], "W": q["W"], "P_ext": q["P_ext"], "mu_M_steady_h10": a["mu_M_steady"],
+                        "stderr_h10": a["mu_M_steady_stderr"], "mu_M_steady_h20": b["mu_M_steady"],
+                        "stderr_h20": b["mu_M_steady_stderr"], "diff": ratio - 1, "diff_stderr": se,
+                        "mu_M_first_h20": b["mu_M_first"], "wall_h20_s": b.get("wall_time_s", math.nan)})
+    return sorted(out, key=lambda e: e["P_ext"])
+
+
+def report(rows_all: list[dict], rows2d: list[dict], out: Path, rows_h20=(), rows_members=(), rows_h20_slips=()) -> dict:
     """Every table and figure of the study from its rows (finished and pending), with the resolution check
-    (``rows_h20``, the H/20 points) when given."""
+    (``rows_h20``, the H/20 points, ``rows_members``, its perturbed H/10 points, and ``rows_h20_slips``, H/20
+    points with several bulk slips) when given."""
     from frictionfem.io import rundir
     out.mkdir(parents=True, exist_ok=True)
     rows = [r for r in rows_all if r.get("status") == "ok"]
@@ -484,7 +519,8 @@ def report(rows_all: list[dict], rows2d: list[dict], out: Path, rows_h20=()) -> 
     rep["trends_steady"] = trends(rows, "mu_M_steady")
     rep["cost"] = cost_projection(rows_all)
     rep["plane_strain"] = plane_strain_limit(rows, rows2d)
-    rep["resolution"] = resolution(rows, list(rows_h20))
+    rep["resolution"] = resolution(rows, list(rows_h20), list(rows_members))
+    rep["resolution_steady"] = resolution_steady(rows, list(rows_h20_slips))
     rep["core_hours"] = float(sum(float(r["wall_time_s"]) for r in rows if math.isfinite(float(r["wall_time_s"]))) / 3600)
     rep["figures"] = [str(plot_mu(rows, rows2d, out / "law_block3d.png")), str(plot_area(rows, out / "law_block3d_area.png"))]
     rep["table"] = [{k: r.get(k, math.nan) for k in ("L", "W", "P_ext", "F_N", "mu_M_first", "mu_M_steady", "mu_M_steady_stderr",
@@ -553,18 +589,31 @@ def markdown(rep: dict) -> str:
                      + (f"{100 * ss:+.1f} % |" if math.isfinite(ss) else "– |"))
     if rep.get("resolution"):
         L += ["", "## Resolution: H/20 against H/10, first cycle", "",
-              "| L/H | W/H | P_ext | μ_M first H/10 | H/20 | H/20 / H/10 − 1 | A_c/(LW) H/10 | H/20 | H/20 wall s |",
-              "|---|---|---|---|---|---|---|---|---|"]
+              "| L/H | W/H | P_ext | μ_M first H/10 | H/20 | H/20 / H/10 − 1 | H/10, load × (1 ± 1e-6) | "
+              "A_c/(LW) H/10 | H/20 | H/20 wall s |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
         for e in rep["resolution"]:
+            lo, hi = e.get("members_lo", math.nan), e.get("members_hi", math.nan)
+            mem = f"{100 * lo:+.2f} … {100 * hi:+.2f} %" if math.isfinite(lo) else "–"
             L.append(f"| {e['L']:g} | {e['W']:g} | {e['P_ext']:g} | {e['mu_M_first_h10']:.4f} | {e['mu_M_first_h20']:.4f} | "
-                     f"{100 * e['diff']:+.1f} % | {e['A_c_h10']:.2f} | {e['A_c_h20']:.2f} | {e['wall_h20_s']:.0f} |")
+                     f"{100 * e['diff']:+.1f} % | {mem} | {e['A_c_h10']:.2f} | {e['A_c_h20']:.2f} | {e['wall_h20_s']:.0f} |")
+    if rep.get("resolution_steady"):
+        L += ["", "## Resolution: H/20 against H/10, after-slip mean", "",
+              "| L/H | W/H | P_ext | μ_M steady H/10 | H/20 | H/20 / H/10 − 1 (± s.e.) | μ_M first H/20 | H/20 wall s |",
+              "|---|---|---|---|---|---|---|---|"]
+        for e in rep["resolution_steady"]:
+            L.append(f"| {e['L']:g} | {e['W']:g} | {e['P_ext']:g} | {e['mu_M_steady_h10']:.4f} ± {e['stderr_h10']:.4f} | "
+                     f"{e['mu_M_steady_h20']:.4f} ± {e['stderr_h20']:.4f} | {100 * e['diff']:+.1f} ± {100 * e['diff_stderr']:.1f} % | "
+                     f"{e['mu_M_first_h20']:.4f} | {e['wall_h20_s']:.0f} |")
     c = rep.get("cost")
     if c and "pending_core_hours" in c:
-        L += ["", f"Unfinished: {c['pending']} points, about {c['pending_core_hours']:.1f} core-hours more "
+        L += ["", f"Unfinished: {c['pending']} point{'s' if c['pending'] != 1 else ''}, about {c['pending_core_hours']:.1f} core-hours more "
               f"(wall ∝ L^{c['p_L']:.2f} W^{c['r_W']:.2f} P_ext^{c['q_P']:.2f}, rms {c['rms_ln']:.2f} in ln, "
               f"from {c['done']} finished points"
               + (f"; {c['pending_outside_fit']} of the unfinished points lie outside what the finished ones vary, "
-                 "so their projection is a guess" if c.get('pending_outside_fit') else "") + ")."]
+                 "so their projection is a guess" if c.get('pending_outside_fit') else "") + "). "
+              f"On one core per point (`frictionfem sweep --scheduler`) the wall time is the longest point's, "
+              f"about {max(q['hours'] for q in c['pending_points']):.1f} hours."]
     return "\n".join(L) + "\n"
 
 
@@ -611,7 +660,9 @@ def main(argv=None):
     else:
         c2 = a.compare2d if a.compare2d is not None else [data_dir / FILE_2D]
     h20 = read_rows(data_dir / FILE_H20) if (data_dir / FILE_H20).is_file() else []
-    rep = report(rows, _rows_2d(c2), a.out, h20)
+    members = read_rows(data_dir / FILE_MEMBERS) if (data_dir / FILE_MEMBERS).is_file() else []
+    h20s = read_rows(data_dir / FILE_H20_SLIPS) if (data_dir / FILE_H20_SLIPS).is_file() else []
+    rep = report(rows, _rows_2d(c2), a.out, h20, members, h20s)
     print(markdown(rep))
     print(f"wrote {a.out}/report.md, report.json and the figures")
     return rep

@@ -89,7 +89,8 @@ def quick_sweep(name: str) -> dict:
 SHIPPED_SHEAR = ["sweep_shear_talk.toml"]
 #: shipped kind = "block3d" sweeps: analysed by studies/law_block3d.py, whose --quick pipeline (a 3D sweep through
 #: frictionfem.sweep, its report and front map) tests/test_law_block3d.py runs
-SHIPPED_3D = ["sweep_law_block3d.toml", "sweep_law_block3d_h20.toml", "sweep_law_block3d_wide.toml"]
+SHIPPED_3D = ["sweep_law_block3d.toml", "sweep_law_block3d_h20.toml", "sweep_law_block3d_wide.toml",
+              "sweep_law_block3d_h10_members.toml", "sweep_law_block3d_h20_slips.toml"]
 #: the 2D sweep of the 3D study's plane-strain limit: not fitted but compared point by point with the 3D
 #: points (studies/law_block3d.py); tests/test_law_block3d.py checks that its committed results resume it
 SHIPPED_PLANE_STRAIN = ["sweep_law_block3d_plane_strain.toml"]

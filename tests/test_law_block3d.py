@@ -109,6 +109,34 @@ def test_resolution_pairs_each_h20_point_with_its_h10_twin():
     res = st.resolution(rows, fine)
     assert len(res) == 3 and all(e["diff"] == pytest.approx(0.01) for e in res)
     assert [e["P_ext"] for e in res] == sorted(e["P_ext"] for e in res)
+    assert all(e["n_members"] == 0 and math.isnan(e["members_lo"]) for e in res)
+    # members: the load within 1e-5 of a twin's counts (on that twin's scale), another load or shape does not
+    twin = fine[0]
+    h10 = next(r for r in rows if (r["L"], r["W"]) == (1.0, 1.0) and r["P_ext"] == twin["P_ext"])
+    members = [dict(h10, P_ext=h10["P_ext"] * (1 + 1e-6), mu_M_first=h10["mu_M_first"] * 0.98),
+               dict(h10, P_ext=h10["P_ext"] * (1 - 1e-6), mu_M_first=h10["mu_M_first"] * 1.03),
+               dict(h10, P_ext=h10["P_ext"] * 1.1, mu_M_first=h10["mu_M_first"] * 2.0),
+               dict(h10, W=2.0, mu_M_first=h10["mu_M_first"] * 2.0),
+               dict(h10, status="failed", mu_M_first=h10["mu_M_first"] * 2.0)]
+    res = {e["P_ext"]: e for e in st.resolution(rows, fine, members)}
+    e = res[twin["P_ext"]]
+    assert e["n_members"] == 2
+    assert (e["members_lo"], e["members_hi"]) == pytest.approx((-0.02, 0.03))
+    assert sum(e["n_members"] for e in res.values()) == 2
+
+
+def test_resolution_of_the_after_slip_mean_pairs_and_propagates_the_errors():
+    st = _study()
+    rows = [r for r in _rows() if math.isfinite(r["mu_M_steady"])]
+    twin = next(r for r in rows if (r["L"], r["W"]) == (1.0, 1.0))
+    fine = [dict(twin, mu_M_steady=twin["mu_M_steady"] * 1.02, mu_M_steady_stderr=0.0),
+            dict(twin, L=8.0),                                   # no H/10 twin
+            dict(twin, P_ext=twin["P_ext"] * 1.5, mu_M_steady=math.nan)]   # a steady slider at H/20
+    res = st.resolution_steady(rows, fine)
+    assert len(res) == 1
+    assert res[0]["diff"] == pytest.approx(0.02)
+    # with no H/20 error the s.e. is the H/10 one, on the ratio's scale
+    assert res[0]["diff_stderr"] == pytest.approx(1.02 * twin["mu_M_steady_stderr"] / twin["mu_M_steady"])
 
 
 def test_trends_count_the_falls():
@@ -205,7 +233,8 @@ def test_quick_pipeline_runs_the_3d_sweep_and_its_report(tmp_path):
 
 @pytest.mark.parametrize("sweep, data", [("sweep_law_block3d_plane_strain.toml", "law_block3d_plane_strain_h10.csv"),
                                          ("sweep_law_block3d.toml", "law_block3d_h10.csv"),
-                                         ("sweep_law_block3d_h20.toml", "law_block3d_h20.csv")])
+                                         ("sweep_law_block3d_h20.toml", "law_block3d_h20.csv"),
+                                         ("sweep_law_block3d_h10_members.toml", "law_block3d_h10_members.csv")])
 def test_the_committed_3d_study_results_resume_their_sweeps(sweep, data):
     """Every finished row of a committed file of the 3D study is a point of its sweep as the package resolves
     it now (same hash), so ``--resume-from`` on the file reruns none of them."""
