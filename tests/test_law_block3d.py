@@ -234,7 +234,9 @@ def test_quick_pipeline_runs_the_3d_sweep_and_its_report(tmp_path):
 @pytest.mark.parametrize("sweep, data", [("sweep_law_block3d_plane_strain.toml", "law_block3d_plane_strain_h10.csv"),
                                          ("sweep_law_block3d.toml", "law_block3d_h10.csv"),
                                          ("sweep_law_block3d_h20.toml", "law_block3d_h20.csv"),
-                                         ("sweep_law_block3d_h10_members.toml", "law_block3d_h10_members.csv")])
+                                         ("sweep_law_block3d_h10_members.toml", "law_block3d_h10_members.csv"),
+                                         ("sweep_law_block3d_h20_slips.toml", "law_block3d_h20_slips.csv"),
+                                         ("sweep_law_block3d_wide.toml", "law_block3d_wide_h10.csv")])
 def test_the_committed_3d_study_results_resume_their_sweeps(sweep, data):
     """Every finished row of a committed file of the 3D study is a point of its sweep as the package resolves
     it now (same hash), so ``--resume-from`` on the file reruns none of them."""
