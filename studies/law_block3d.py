@@ -107,6 +107,11 @@ def read_rows(path: Path) -> list[dict]:
     return rows
 
 
+def _read_if_there(path: Path) -> list[dict]:
+    """:func:`read_rows` of ``path``, or no rows when the file is not there."""
+    return read_rows(path) if path.is_file() else []
+
+
 def excess(r, y="mu_M_first") -> float:
     """(μ_M − μ_K)/(μ_S − μ_K) of a row (NaN when μ_S = μ_K)."""
     d = float(r["mu_S"]) - float(r["mu_K"])
@@ -451,24 +456,29 @@ def plot_area(rows, path: Path) -> Path:
 
 # ---------------------------------------------------------------------------------------------- report
 
+def _h10_twin(rows, q, y: str) -> dict | None:
+    """The H/10 row of the same L, W and P_ext as ``q`` with a finite ``y``, or None."""
+    return next((r for r in rows if (r["L"], r["W"]) == (q["L"], q["W"])
+                 and math.isclose(r["P_ext"], q["P_ext"], rel_tol=1e-9) and math.isfinite(r.get(y, math.nan))), None)
+
+
 def resolution(rows, rows_h20, rows_members=()) -> list[dict]:
     """The H/20 points against the H/10 points of the same L, W and P_ext: μ_M_first at H/20 / at H/10 − 1,
     with the range of H/10 members whose load differs by a relative 1e-5 or less (``rows_members``) on the
     same scale (NaN without members): a difference inside that range is not a mesh error."""
     out = []
     for q in rows_h20:
-        if q.get("status") != "ok":
+        m = _h10_twin(rows, q, "mu_M_first") if q.get("status") == "ok" else None
+        if m is None:
             continue
-        m = [r for r in rows if (r["L"], r["W"]) == (q["L"], q["W"]) and math.isclose(r["P_ext"], q["P_ext"], rel_tol=1e-9)]
-        if m and math.isfinite(m[0]["mu_M_first"]):
-            mem = [e["mu_M_first"] / m[0]["mu_M_first"] - 1 for e in rows_members
-                   if e.get("status") == "ok" and (e["L"], e["W"]) == (q["L"], q["W"])
-                   and math.isclose(e["P_ext"], q["P_ext"], rel_tol=1e-5) and math.isfinite(e["mu_M_first"])]
-            out.append({"members_lo": min(mem, default=math.nan), "members_hi": max(mem, default=math.nan),
-                        "n_members": len(mem),"L": q["L"], "W": q["W"], "P_ext": q["P_ext"], "mu_M_first_h10": m[0]["mu_M_first"],
-                        "mu_M_first_h20": q["mu_M_first"], "diff": q["mu_M_first"] / m[0]["mu_M_first"] - 1,
-                        "A_c_h10": m[0].get(AREA, math.nan), "A_c_h20": q.get(AREA, math.nan),
-                        "wall_h20_s": q.get("wall_time_s", math.nan)})
+        mem = [e["mu_M_first"] / m["mu_M_first"] - 1 for e in rows_members
+               if e.get("status") == "ok" and (e["L"], e["W"]) == (q["L"], q["W"])
+               and math.isclose(e["P_ext"], q["P_ext"], rel_tol=1e-5) and math.isfinite(e["mu_M_first"])]
+        out.append({"L": q["L"], "W": q["W"], "P_ext": q["P_ext"], "mu_M_first_h10": m["mu_M_first"],
+                    "mu_M_first_h20": q["mu_M_first"], "diff": q["mu_M_first"] / m["mu_M_first"] - 1,
+                    "members_lo": min(mem, default=math.nan), "members_hi": max(mem, default=math.nan),
+                    "n_members": len(mem), "A_c_h10": m.get(AREA, math.nan), "A_c_h20": q.get(AREA, math.nan),
+                    "wall_h20_s": q.get("wall_time_s", math.nan)})
     return sorted(out, key=lambda e: e["P_ext"])
 
 
@@ -477,19 +487,17 @@ def resolution_steady(rows, rows_h20) -> list[dict]:
     same L, W and P_ext: μ_M_steady at H/20 / at H/10 − 1, and its standard error from the two cycle
     standard errors."""
     out = []
-    for q in rows_h20:
-        if q.get("status") != "ok" or not math.isfinite(q.get("mu_M_steady", math.nan)):
+    for b in rows_h20:
+        ok = b.get("status") == "ok" and math.isfinite(b.get("mu_M_steady", math.nan))
+        a = _h10_twin(rows, b, "mu_M_steady") if ok else None
+        if a is None:
             continue
-        m = [r for r in rows if (r["L"], r["W"]) == (q["L"], q["W"]) and math.isclose(r["P_ext"], q["P_ext"], rel_tol=1e-9)
-             and math.isfinite(r.get("mu_M_steady", math.nan))]
-        if m:
-            a, b = m[0], q
-            ratio = b["mu_M_steady"] / a["mu_M_steady"]
-            se = ratio * math.hypot(a["mu_M_steady_stderr"] / a["mu_M_steady"], b["mu_M_steady_stderr"] / b["mu_M_steady"])
-            out.append({"L": q["L"], "W": q["W"], "P_ext": q["P_ext"], "mu_M_steady_h10": a["mu_M_steady"],
-                        "stderr_h10": a["mu_M_steady_stderr"], "mu_M_steady_h20": b["mu_M_steady"],
-                        "stderr_h20": b["mu_M_steady_stderr"], "diff": ratio - 1, "diff_stderr": se,
-                        "mu_M_first_h20": b["mu_M_first"], "wall_h20_s": b.get("wall_time_s", math.nan)})
+        ratio = b["mu_M_steady"] / a["mu_M_steady"]
+        se = ratio * math.hypot(a["mu_M_steady_stderr"] / a["mu_M_steady"], b["mu_M_steady_stderr"] / b["mu_M_steady"])
+        out.append({"L": b["L"], "W": b["W"], "P_ext": b["P_ext"], "mu_M_steady_h10": a["mu_M_steady"],
+                    "stderr_h10": a["mu_M_steady_stderr"], "mu_M_steady_h20": b["mu_M_steady"],
+                    "stderr_h20": b["mu_M_steady_stderr"], "diff": ratio - 1, "diff_stderr": se,
+                    "mu_M_first_h20": b["mu_M_first"], "wall_h20_s": b.get("wall_time_s", math.nan)})
     return sorted(out, key=lambda e: e["P_ext"])
 
 
@@ -644,9 +652,7 @@ def main(argv=None):
     if a.results is not None:
         csv = a.results / FILE if a.results.is_dir() else a.results
         data_dir = csv.parent
-        rows = read_rows(csv)
-        if (data_dir / FILE_WIDE).is_file():
-            rows += read_rows(data_dir / FILE_WIDE)
+        rows = read_rows(csv) + _read_if_there(data_dir / FILE_WIDE)
     else:
         from frictionfem.sweep import load_sweep, run_sweep, sweep_from_dict
         sw = sweep_from_dict(QUICK, origin="law_block3d --quick") if a.quick else load_sweep(a.sweep)
@@ -659,10 +665,7 @@ def main(argv=None):
         c2 = [data_dir / "results.csv"]
     else:
         c2 = a.compare2d if a.compare2d is not None else [data_dir / FILE_2D]
-    h20 = read_rows(data_dir / FILE_H20) if (data_dir / FILE_H20).is_file() else []
-    members = read_rows(data_dir / FILE_MEMBERS) if (data_dir / FILE_MEMBERS).is_file() else []
-    h20s = read_rows(data_dir / FILE_H20_SLIPS) if (data_dir / FILE_H20_SLIPS).is_file() else []
-    rep = report(rows, _rows_2d(c2), a.out, h20, members, h20s)
+    rep = report(rows, _rows_2d(c2), a.out, *(_read_if_there(data_dir / f) for f in (FILE_H20, FILE_MEMBERS, FILE_H20_SLIPS)))
     print(markdown(rep))
     print(f"wrote {a.out}/report.md, report.json and the figures")
     return rep
